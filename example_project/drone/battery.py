@@ -1,0 +1,89 @@
+"""Battery monitor: state of charge and voltage of the 4S LiPo pack.
+
+Electrical power is estimated from the rotor thrust the airframe actually
+produces, by momentum theory: the ideal induced power of a rotor system of
+total disc area A lifting T is ``P = T^1.5 / sqrt(2 rho A)``; the motors,
+ESCs and propellers deliver it at a figure of merit (``FIGURE_OF_MERIT``,
+about 0.6 for small rotors), and the avionics draw a constant
+``AVIONICS_POWER`` on top. The pack stores ``capacity_mah / 1000 * 3600 *
+NOMINAL_VOLTAGE`` joules; the state of charge is the fraction left (energy
+counting, as PX4's SITL battery drains linearly in energy).
+
+The terminal voltage follows a LiPo resting-voltage curve, less the drop
+across the pack's internal resistance: ``V = V_rest(SoC) - I R`` with
+``I = P / V_rest`` (ArduPilot's SITL battery works the same way).
+
+``battery_warning`` is 1 below ``battery_low``: a warning only (as PX4's
+BAT_LOW_THR), for the ground station. Acting on critical battery is the
+emergency controller's job.
+
+This component runs unchanged in the full model and in the surrogate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from pytest_cpsprop.system import Component
+
+from . import constants as K
+
+
+def electrical_power(thrust: float) -> float:
+    """Electrical power (W) drawn to produce ``thrust`` (N) in hover-like flight."""
+    t = thrust if thrust > 0.0 else 0.0
+    return t * math.sqrt(t) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
+
+
+_INDUCED = 1.0 / math.sqrt(2.0 * K.RHO * K.TOTAL_DISC_AREA)
+
+
+def pack_energy(capacity_mah: float) -> float:
+    """Stored energy (J) of a pack of ``capacity_mah`` at the nominal voltage."""
+    return capacity_mah / 1000.0 * 3600.0 * K.NOMINAL_VOLTAGE
+
+
+def resting_voltage(soc: float) -> float:
+    """Pack resting voltage at state of charge ``soc`` (piecewise linear)."""
+    curve = K.CELL_VOLTAGE_CURVE
+    if soc <= curve[0][0]:
+        return curve[0][1] * K.CELLS
+    for (s0, v0), (s1, v1) in zip(curve, curve[1:]):
+        if soc <= s1:
+            return (v0 + (v1 - v0) * (soc - s0) / (s1 - s0)) * K.CELLS
+    return curve[-1][1] * K.CELLS
+
+
+class BatteryMonitor(Component):
+    """Energy counting from thrust; SoC, terminal voltage and a low warning."""
+
+    name = "battery"
+    reads = ("thrust",)
+    writes = ("battery", "battery_voltage", "battery_warning")
+    params = ("battery0", "capacity_mah", "battery_low")
+    rate = K.CONTROL_RATE
+    state = ("soc",)
+
+    def __init__(self) -> None:
+        self._out = dict.fromkeys(self.writes, 0.0)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        self.soc = float(config["battery0"])
+        self.low = float(config["battery_low"])
+        self._drain = 1.0 / (self.rate * pack_energy(float(config["capacity_mah"])))
+        return self._publish(K.AVIONICS_POWER)
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
+        power = electrical_power(bus["thrust"])
+        soc = self.soc - power * self._drain
+        self.soc = soc if soc > 0.0 else 0.0
+        return self._publish(power)
+
+    def _publish(self, power: float) -> dict[str, float]:
+        out = self._out
+        rest = resting_voltage(self.soc)
+        out["battery"] = self.soc
+        out["battery_voltage"] = rest - power / rest * K.PACK_RESISTANCE
+        out["battery_warning"] = 1.0 if self.soc < self.low else 0.0
+        return out

@@ -1,0 +1,81 @@
+"""Emergency controller: parachute release on critical battery.
+
+The rule it must hold: while the vehicle is airborne, a critical battery
+releases the parachute, unconditionally, within a bounded delay (ArduPlane's
+BATT_FS_CRT_ACT = Parachute calls the release directly and skips the
+altitude check). "Airborne" is powered flight (TAKE_OFF, GOTO or LAND) above
+AIRBORNE_ALT: like ArduCopter, it refuses a release on the ground.
+
+Two code paths of the same class, selected by the ``patched`` parameter:
+
+* flawed (``patched`` false): the critical-battery release is gated by the
+  deployment band ``min_deploy_alt <= altitude <= max_deploy_alt``. Outside
+  it the controller keeps waiting (status BLOCKED) -- the bug pattern of the
+  seed paper: at 20 m with a 60-80 m band, the parachute never comes out.
+* patched (``patched`` true): the critical-battery path releases at once,
+  whatever the altitude.
+
+A release cuts the motors (``motor_cut``) and commands the parachute
+(``chute_cmd``); both latch. The release mechanism itself, with its delay,
+is ``parachute.ParachuteRelease``. This component runs unchanged in the full
+model and in the surrogate.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from pytest_cpsprop.system import Component
+
+from . import constants as K
+
+NOMINAL = "NOMINAL"
+BLOCKED = "BLOCKED"
+RELEASED = "RELEASED"
+
+
+class EmergencyController(Component):
+    """Critical-battery parachute release, flawed or patched."""
+
+    name = "emergency"
+    reads = ("battery", "altitude", "mode")
+    writes = ("chute_cmd", "motor_cut")
+    params = ("battery_critical", "min_deploy_alt", "max_deploy_alt", "patched")
+    rate = K.CONTROL_RATE
+    state = ("released",)
+
+    def __init__(self) -> None:
+        self._out = dict.fromkeys(self.writes, 0.0)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        self.critical = float(config["battery_critical"])
+        self.band = (float(config["min_deploy_alt"]), float(config["max_deploy_alt"]))
+        self.patched = bool(config["patched"])
+        self.released = False
+        self.status = NOMINAL
+        self.blocked_at: float | None = None    # first time a release was withheld
+        self.released_at: float | None = None
+        self._out["chute_cmd"] = self._out["motor_cut"] = 0.0
+        return self._out
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
+        if self.released:
+            return None
+        altitude = bus["altitude"]
+        airborne = bus["mode"] in K.POWERED_FLIGHT_MODES and altitude > K.AIRBORNE_ALT
+        if not airborne or bus["battery"] > self.critical:
+            return None
+        if self.patched or self.band[0] <= altitude <= self.band[1]:
+            return self._release(t)
+        # the flaw: an altitude gate on the critical-battery path
+        if self.blocked_at is None:
+            self.blocked_at = t
+        self.status = BLOCKED
+        return None
+
+    def _release(self, t: float) -> Mapping[str, float]:
+        self.released = True
+        self.released_at = t
+        self.status = RELEASED
+        self._out["chute_cmd"] = self._out["motor_cut"] = 1.0
+        return self._out

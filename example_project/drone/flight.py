@@ -1,0 +1,398 @@
+"""Flight software: mission manager, position and attitude control, mixer.
+
+Four components that run at the control rate (48 Hz), in the order the
+signal flow gives them:
+
+``mission``
+    The mode machine IDLE -> TAKE_OFF -> GOTO -> LAND -> IDLE, plus
+    PARACHUTE when the emergency controller releases the parachute. It turns
+    the mission (a survey square of side ``waypoint_dist`` at ``cruise_alt``)
+    into position set points and arms the motors.
+``position_ctrl``
+    Cascaded PID: position error -> velocity set point (limited) -> velocity
+    PI -> desired acceleration -> thrust vector m (a + g) -> total thrust and
+    roll / pitch set points (tilt limited).
+``attitude_ctrl``
+    PID on the rotation error between the set-point and the measured attitude
+    (the geometric error 1/2 vee(Rd^T R - R^T Rd)) and on the body rates,
+    scaled by the vehicle inertia -> body torques.
+``mixer``
+    X-frame allocation of thrust and torques to the four rotors, clipped to
+    what the motors can do, yaw given up first when they cannot.
+
+Mode codes are floats on the bus (see ``constants``): IDLE 0, TAKE_OFF 1,
+GOTO 2, LAND 3, PARACHUTE 4.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from pytest_cpsprop.system import Component
+
+from . import constants as K
+from .constants import GOTO, IDLE, LAND, PARACHUTE, TAKE_OFF
+
+__all__ = ["IDLE", "TAKE_OFF", "GOTO", "LAND", "PARACHUTE", "MissionManager",
+           "PositionController", "AttitudeController", "Mixer", "VerticalChannel",
+           "patrol_waypoints", "HOME"]
+
+HOME = (0.0, 0.0)
+
+
+def patrol_waypoints(extent: float) -> tuple[tuple[float, float], ...]:
+    """The survey square flown from home: out along x, across, back, home."""
+    d = float(extent)
+    return ((d, 0.0), (d, d), (0.0, d), HOME)
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+class MissionManager(Component):
+    """Mode machine and waypoint sequencer.
+
+    From the ground (``start_airborne`` false) the vehicle waits ARM_DELAY,
+    arms, climbs to ``cruise_alt`` over home, flies the survey square once,
+    lands at home and disarms after TOUCHDOWN_TIME still on the ground.
+
+    Started airborne (the property experiments), it begins in GOTO hovering
+    at ``cruise_alt`` over home and patrols the square in an endless loop, so
+    that LAND is never entered: the only way out of GOTO is PARACHUTE.
+
+    ``chute_cmd`` from the emergency controller switches to PARACHUTE from any
+    mode and disarms; PARACHUTE is final. A low battery is not handled here:
+    the battery monitor flags it as a warning, critical battery is the
+    emergency controller's.
+
+    ``feedthrough`` is False: the mode is the machine's state, and readers
+    may see it one control step late. That is what breaks the cycle
+    mission -> emergency (mode) -> mission (chute_cmd).
+    """
+
+    name = "mission"
+    reads = ("x", "y", "altitude", "climb_rate", "chute_cmd")
+    writes = ("mode", "sp_x", "sp_y", "sp_z", "armed")
+    params = ("cruise_alt", "waypoint_dist", "start_airborne")
+    rate = K.CONTROL_RATE
+    feedthrough = False
+    state = ("mode", "waypoint_index", "touchdown_timer")
+
+    def __init__(self) -> None:
+        self._out = dict.fromkeys(self.writes, 0.0)
+        self.log: list[tuple[float, float]] = []   # (time, new mode)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        self.cruise_alt = float(config["cruise_alt"])
+        self.waypoints = patrol_waypoints(config["waypoint_dist"])
+        self.loop = bool(config["start_airborne"])
+        self.index = 0
+        self.touchdown = 0.0
+        self.completed = False
+        self.log = []
+        out = self._out
+        if self.loop:
+            self._enter(0.0, GOTO)
+            out["armed"] = 1.0
+            self._target(*self.waypoints[0], self.cruise_alt)
+        else:
+            self._enter(0.0, IDLE)
+            out["armed"] = 0.0
+            self._target(*HOME, 0.0)
+        return out
+
+    def _enter(self, t: float, mode: float) -> None:
+        self.mode = mode
+        self._out["mode"] = mode
+        self.log.append((t, mode))
+
+    def _target(self, x: float, y: float, z: float) -> None:
+        out = self._out
+        out["sp_x"], out["sp_y"], out["sp_z"] = x, y, z
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
+        mode = self.mode
+        if mode == PARACHUTE:
+            return None
+        if bus["chute_cmd"] >= 0.5:
+            self._enter(t, PARACHUTE)
+            self._out["armed"] = 0.0
+            return self._out
+        if mode == GOTO:
+            wx, wy = self.waypoints[self.index]
+            dx, dy = bus["x"] - wx, bus["y"] - wy
+            if dx * dx + dy * dy <= K.WAYPOINT_RADIUS ** 2 \
+                    and abs(bus["altitude"] - self.cruise_alt) <= 1.0:
+                self.index += 1
+                if self.index == len(self.waypoints):
+                    if not self.loop:
+                        self._enter(t, LAND)
+                        self._target(*HOME, 0.0)
+                        return self._out
+                    self.index = 0
+                self._target(*self.waypoints[self.index], self.cruise_alt)
+                return self._out
+            return None
+        if mode == TAKE_OFF:
+            if bus["altitude"] >= self.cruise_alt - K.ALTITUDE_TOLERANCE:
+                self._enter(t, GOTO)
+                self._target(*self.waypoints[0], self.cruise_alt)
+                return self._out
+            return None
+        if mode == LAND:
+            if bus["altitude"] < K.TOUCHDOWN_ALT and abs(bus["climb_rate"]) < 0.3:
+                self.touchdown += 1.0 / self.rate
+                if self.touchdown >= K.TOUCHDOWN_TIME - 1e-9:
+                    self._enter(t, IDLE)
+                    self._out["armed"] = 0.0
+                    self.completed = True
+                    return self._out
+            else:
+                self.touchdown = 0.0
+            return None
+        # IDLE
+        if not self.completed and t >= K.ARM_DELAY - 1e-9:
+            self._out["armed"] = 1.0
+            self._enter(t, TAKE_OFF)
+            self._target(*HOME, self.cruise_alt)
+            return self._out
+        return None
+
+
+class VerticalChannel:
+    """The altitude loop of the position controller, on its own.
+
+    Altitude error -> climb-rate set point (limited to MAX_CLIMB / MAX_SINK,
+    or the landing descent) -> PI on the climb-rate error -> vertical
+    acceleration command. Kept separate because the reduced vertical model
+    (``reduced.VerticalFlight``) runs exactly this law in closed loop.
+    """
+
+    __slots__ = ("dt", "integral")
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.integral = 0.0
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def accel(self, z_sp: float, z: float, vz: float, landing: bool) -> float:
+        if landing:
+            v_sp = -_clip(0.5 * z, K.LAND_SPEED, K.MAX_SINK)
+        else:
+            v_sp = _clip(K.POS_KP_Z * (z_sp - z), -K.MAX_SINK, K.MAX_CLIMB)
+        err = v_sp - vz
+        limit = K.VEL_I_LIMIT / K.VEL_KI_Z
+        self.integral = _clip(self.integral + err * self.dt, -limit, limit)
+        a = K.VEL_KP_Z * err + K.VEL_KI_Z * self.integral
+        return _clip(a, -K.MAX_ACCEL_DOWN, K.MAX_ACCEL_UP)
+
+
+def vertical_thrust(a_z: float) -> float:
+    """Total thrust for a vertical acceleration command, within the limits."""
+    return _clip(K.MASS * (a_z + K.GRAVITY), K.MIN_THRUST, K.MAX_TOTAL_THRUST)
+
+
+class PositionController(Component):
+    """Cascaded position / velocity PID -> total thrust and attitude set points."""
+
+    name = "position_ctrl"
+    reads = ("sp_x", "sp_y", "sp_z", "x", "y", "altitude", "vx", "vy", "climb_rate",
+             "yaw", "mode")
+    writes = ("thrust_sp", "roll_sp", "pitch_sp", "yaw_sp")
+    params = ()
+    rate = K.CONTROL_RATE
+    state = ("int_vx", "int_vy", "int_vz")
+
+    def __init__(self) -> None:
+        self._out = dict.fromkeys(self.writes, 0.0)
+        self.vertical = VerticalChannel(1.0 / self.rate)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        self.ix = self.iy = 0.0
+        self.vertical.reset()
+        self.yaw_hold = 0.0
+        out = self._out
+        out["roll_sp"] = out["pitch_sp"] = 0.0
+        out["yaw_sp"] = self.yaw_hold
+        out["thrust_sp"] = K.MASS * K.GRAVITY if config["start_airborne"] else 0.0
+        return out
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
+        out = self._out
+        mode = bus["mode"]
+        if mode == IDLE or mode == PARACHUTE:
+            self.ix = self.iy = 0.0
+            self.vertical.reset()
+            self.yaw_hold = bus["yaw"]
+            out["thrust_sp"] = 0.0
+            out["roll_sp"] = out["pitch_sp"] = 0.0
+            out["yaw_sp"] = self.yaw_hold
+            return out
+        dt = 1.0 / self.rate
+        # horizontal: position -> velocity set point, limited in norm
+        vsx = K.POS_KP_XY * (bus["sp_x"] - bus["x"])
+        vsy = K.POS_KP_XY * (bus["sp_y"] - bus["y"])
+        speed = math.hypot(vsx, vsy)
+        if speed > K.MAX_SPEED_XY:
+            vsx *= K.MAX_SPEED_XY / speed
+            vsy *= K.MAX_SPEED_XY / speed
+        ex, ey = vsx - bus["vx"], vsy - bus["vy"]
+        ilim = K.VEL_I_LIMIT / K.VEL_KI_XY
+        self.ix = _clip(self.ix + ex * dt, -ilim, ilim)
+        self.iy = _clip(self.iy + ey * dt, -ilim, ilim)
+        ax = K.VEL_KP_XY * ex + K.VEL_KI_XY * self.ix
+        ay = K.VEL_KP_XY * ey + K.VEL_KI_XY * self.iy
+        acc = math.hypot(ax, ay)
+        if acc > K.MAX_ACCEL_XY:
+            ax *= K.MAX_ACCEL_XY / acc
+            ay *= K.MAX_ACCEL_XY / acc
+        az = self.vertical.accel(bus["sp_z"], bus["altitude"], bus["climb_rate"],
+                                 mode == LAND)
+        # thrust vector, tilt-limited
+        fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
+        fh = math.hypot(fx, fy)
+        fh_max = fz * math.tan(K.MAX_TILT)
+        if fh > fh_max:
+            fx *= fh_max / fh
+            fy *= fh_max / fh
+        thrust = _clip(math.sqrt(fx * fx + fy * fy + fz * fz), K.MIN_THRUST,
+                       K.MAX_TOTAL_THRUST)
+        # attitude whose body z axis points along the thrust vector at yaw_hold
+        psi = self.yaw_hold
+        c, s = math.cos(psi), math.sin(psi)
+        fxh, fyh = c * fx + s * fy, -s * fx + c * fy
+        out["thrust_sp"] = thrust
+        out["pitch_sp"] = math.atan2(fxh, fz)
+        out["roll_sp"] = math.atan2(-fyh, math.sqrt(fxh * fxh + fz * fz))
+        out["yaw_sp"] = psi
+        return out
+
+
+def _rotation(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
+    """Row-major R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr)
+
+
+def rotation_error(rd: tuple[float, ...], r: tuple[float, ...]) -> tuple[float, float, float]:
+    """e_R = 1/2 vee(Rd^T R - R^T Rd) for row-major 3x3 rotations."""
+    # E = Rd^T R; E_ij = sum_k Rd_ki R_kj
+    def e(i: int, j: int) -> float:
+        return rd[i] * r[j] + rd[3 + i] * r[3 + j] + rd[6 + i] * r[6 + j]
+
+    return (0.5 * (e(2, 1) - e(1, 2)), 0.5 * (e(0, 2) - e(2, 0)),
+            0.5 * (e(1, 0) - e(0, 1)))
+
+
+class AttitudeController(Component):
+    """Attitude PID on the rotation error and the body rates -> torques."""
+
+    name = "attitude_ctrl"
+    reads = ("roll_sp", "pitch_sp", "yaw_sp", "roll", "pitch", "yaw", "p", "q", "r")
+    writes = ("tau_x", "tau_y", "tau_z")
+    params = ()
+    rate = K.CONTROL_RATE
+    state = ("int_ex", "int_ey", "int_ez")
+
+    def __init__(self) -> None:
+        self._out = dict.fromkeys(self.writes, 0.0)
+        ixx, iyy, izz = K.INERTIA
+        wn = (K.ATT_WN_RP, K.ATT_WN_RP, K.ATT_WN_YAW)
+        self.inertia = (ixx, iyy, izz)
+        self.kp = tuple(i * w * w for i, w in zip(self.inertia, wn))
+        self.kd = tuple(2 * K.ATT_ZETA * i * w for i, w in zip(self.inertia, wn))
+        self.ki = tuple(K.ATT_KI_RATIO * k for k in self.kp)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        self.integral = [0.0, 0.0, 0.0]
+        out = self._out
+        out["tau_x"] = out["tau_y"] = out["tau_z"] = 0.0
+        return out
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
+        rd = _rotation(bus["roll_sp"], bus["pitch_sp"], bus["yaw_sp"])
+        r = _rotation(bus["roll"], bus["pitch"], bus["yaw"])
+        e = rotation_error(rd, r)
+        w = (bus["p"], bus["q"], bus["r"])
+        dt = 1.0 / self.rate
+        integ = self.integral
+        kp, kd, ki = self.kp, self.kd, self.ki
+        tau = [0.0, 0.0, 0.0]
+        for i in range(3):
+            integ[i] = _clip(integ[i] + e[i] * dt, -K.ATT_I_LIMIT, K.ATT_I_LIMIT)
+            tau[i] = -kp[i] * e[i] - kd[i] * w[i] - ki[i] * integ[i]
+        # gyroscopic term w x (I w)
+        ix, iy, iz = self.inertia
+        p, q, rr = w
+        out = self._out
+        out["tau_x"] = tau[0] + (iz - iy) * q * rr
+        out["tau_y"] = tau[1] + (ix - iz) * rr * p
+        out["tau_z"] = tau[2] + (iy - ix) * p * q
+        return out
+
+
+class Mixer(Component):
+    """X-frame mixer: thrust and torques -> rotor speeds in [0, W_MAX].
+
+    The allocation matrix maps rotor thrusts f to (T, tau_x, tau_y, tau_z)
+    with tau_x = sum y_i f_i, tau_y = -sum x_i f_i, tau_z = sum -spin_i
+    (KM/KF) f_i; its inverse is computed once. When the demand does not fit
+    in [0, MAX_ROTOR_THRUST], the yaw part is scaled down first, then each
+    rotor is clipped. Disarmed or ``motor_cut``: every rotor stops.
+    """
+
+    name = "mixer"
+    reads = ("thrust_sp", "tau_x", "tau_y", "tau_z", "armed", "motor_cut")
+    writes = ("w1", "w2", "w3", "w4")
+    params = ()
+    rate = K.CONTROL_RATE
+
+    def __init__(self) -> None:
+        import numpy as np
+
+        kappa = K.KM / K.KF
+        alloc = np.array([
+            [1.0, 1.0, 1.0, 1.0],
+            [y for _, y, _ in K.ROTOR_POSITIONS],
+            [-x for x, _, _ in K.ROTOR_POSITIONS],
+            [-s * kappa for s in K.ROTOR_SPIN],
+        ])
+        self.allocation = alloc
+        inv = np.linalg.inv(alloc)
+        self._inv = tuple(tuple(float(v) for v in row) for row in inv)
+        self._out = dict.fromkeys(self.writes, 0.0)
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
+        w0 = K.HOVER_W if config["start_airborne"] else 0.0
+        out = self._out
+        out["w1"] = out["w2"] = out["w3"] = out["w4"] = w0
+        return out
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
+        out = self._out
+        if bus["armed"] < 0.5 or bus["motor_cut"] >= 0.5:
+            out["w1"] = out["w2"] = out["w3"] = out["w4"] = 0.0
+            return out
+        thrust, tx, ty, tz = bus["thrust_sp"], bus["tau_x"], bus["tau_y"], bus["tau_z"]
+        inv = self._inv
+        fmax = K.MAX_ROTOR_THRUST
+        base = [inv[i][0] * thrust + inv[i][1] * tx + inv[i][2] * ty for i in range(4)]
+        yaw = [inv[i][3] * tz for i in range(4)]
+        scale = 1.0
+        for b, d in zip(base, yaw):
+            if d > 0.0 and b + d > fmax:
+                scale = min(scale, max(0.0, (fmax - b) / d))
+            elif d < 0.0 and b + d < 0.0:
+                scale = min(scale, max(0.0, -b / d))
+        kf = K.KF
+        w = [math.sqrt(_clip(b + scale * d, 0.0, fmax) / kf) for b, d in zip(base, yaw)]
+        out["w1"], out["w2"], out["w3"], out["w4"] = w
+        return out

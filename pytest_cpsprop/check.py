@@ -1,0 +1,239 @@
+"""Checking one stl test: replay, search, escalate, conform.
+
+This is the pipeline of the method, for one property of one system:
+
+1. the slice of the system for the property (cyber reduction, with the
+   system's reduced stand-ins: physical reduction);
+2. replay of the stored counterexamples of this test on the surrogate, so a
+   controller patch meets every bug found before;
+3. a Hypothesis search of the reduced configuration space on the surrogate,
+   shrinking the first violation;
+4. escalation of the counterexample to the full model;
+5. under ``--cps-full``, a conformance sample where the surrogate is satisfied.
+
+It returns a plain :class:`~pytest_cpsprop.results.CpsResult` plus the store
+entries to write; the plugin turns that into test outcomes and reports.
+Simulations are always long enough for the property's future horizon past
+the mission: unbounded future operators range over the mission duration.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+import zlib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from . import results as R
+from . import store as S
+from .errors import CpsError, SimulationError, SpaceError
+
+
+@dataclass
+class Checked:
+    result: R.CpsResult
+    entries: list[dict[str, Any]] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    error: BaseException | None = None
+
+
+def test_seed(seed: int, nodeid: str) -> int:
+    """A per-test seed that is the same in every process (unlike ``hash``)."""
+    return zlib.crc32(f"{seed}:{nodeid}".encode())
+
+
+class Checker:
+    """Runs the pipeline for one test; every simulation goes through here."""
+
+    def __init__(self, *, nodeid: str, spec: Any, system: Any, settings: Any,
+                 store: S.Store, progress: Callable[[int, float], None] | None = None,
+                 artifacts: Any = None) -> None:
+        from .oracle import Oracle
+        from .stl import as_property
+
+        self.nodeid = nodeid
+        self.spec = spec
+        self.system = system
+        self.settings = settings
+        self.store = store
+        self.progress = progress
+        self.artifacts = artifacts
+        self.property = as_property(spec.property)
+        self.slice = system.slice(self.property)
+        self.judged = self.property.bounded(system.duration)
+        self.seconds = self.judged.horizon() + system.period
+        self.oracle = Oracle(self.judged, system.period, self.slice.property_params,
+                             settings.stl_backend)
+        self.seed = test_seed(settings.seed, nodeid)
+        self.timeout = spec.full_timeout or settings.full_timeout
+        self.result = R.CpsResult(
+            nodeid=nodeid, property=spec.property, system=system.name,
+            slice=R.SliceInfo.from_slice(self.slice), seed=self.seed,
+            backend=self.oracle.backend, profile=settings.profile)
+        self.surrogate_seconds = 0.0
+
+    # -- the two fidelities ---------------------------------------------------
+    def run_surrogate(self, config: Mapping[str, Any]):
+        from .system import SURROGATE, run
+
+        return run(self.slice.components, self.system.space.complete(config),
+                   seconds=self.seconds, sample_rate=float(self.system.sample_rate),
+                   fidelity=SURROGATE)
+
+    def judge_surrogate(self, config: Mapping[str, Any]):
+        started = time.perf_counter()
+        try:
+            return self.oracle.judge(self.run_surrogate(config))
+        finally:
+            self.surrogate_seconds += time.perf_counter() - started
+
+    def run_full(self, config: Mapping[str, Any]):
+        from .system import FULL, run
+
+        return run(self.system.components, self.system.space.complete(config),
+                   seconds=self.seconds, sample_rate=float(self.system.sample_rate),
+                   fidelity=FULL, timeout=self.timeout)
+
+    # -- the pipeline -----------------------------------------------------------
+    def budget(self) -> int:
+        s = self.settings
+        n = s.max_examples or self.spec.max_examples or 100
+        return n * s.full_factor if s.full else n
+
+    def check(self) -> Checked:
+        out = Checked(self.result)
+        res = self.result
+        try:
+            cex = self._replay(out)
+            if cex is None:
+                cex = self._search(out)
+            if cex is not None:
+                self._escalate(cex, out)
+            elif self.settings.full:
+                self._conform(out)
+        except (SimulationError, CpsError) as exc:
+            res.error = str(exc)
+            out.error = exc
+            config = getattr(exc, "config", None)
+            if config:
+                out.entries.append(S.new_entry(self.spec.property, config, S.CRASH,
+                                               reason=str(exc)))
+        finally:
+            if res.surrogate is not None:
+                res.surrogate.seconds = self.surrogate_seconds
+        return out
+
+    def _replay(self, out: Checked) -> dict[str, Any] | None:
+        loaded = self.store.load(self.nodeid, self.spec.property)
+        out.problems.extend(loaded.problems)
+        failing = None
+        for entry in loaded.entries:
+            previous = entry.get("status", "failing")
+            try:
+                config = self.system.space.complete(entry["config"])
+            except SpaceError as exc:
+                self.result.replays.append(R.Replay(entry["key"], entry["config"],
+                                                    "unfit", None, previous))
+                out.problems.append(f"store entry {entry['key']} of {self.nodeid} no "
+                                    f"longer fits the space: {exc}")
+                continue
+            judgement = self.judge_surrogate(config)
+            status = R.STILL_FAILING if judgement.violated else R.FIXED
+            if judgement.violated and previous == R.FIXED:
+                status = "regressed"
+            self.result.replays.append(R.Replay(entry["key"], config, status,
+                                                judgement.robustness, previous))
+            out.entries.append({"key": entry["key"], "property": entry["property"],
+                                "config": entry["config"],
+                                "status": "fixed" if status == R.FIXED else "failing",
+                                "last_checked": S._now(),
+                                "surrogate_robustness": judgement.robustness})
+            if judgement.violated and failing is None:
+                failing = config
+                self.result.surrogate = R.Verdict(
+                    R.VIOLATED, robustness=judgement.robustness,
+                    first_violation_s=judgement.first_violation_s,
+                    reason=f"stored counterexample {entry['key']} still fails")
+        return failing
+
+    def _search(self, out: Checked) -> dict[str, Any] | None:
+        from .search import Search
+
+        search = Search(space=self.system.space, free=self.slice.params,
+                        evaluate=self.judge_surrogate, seed=self.seed,
+                        max_examples=self.budget(), progress=self.progress)
+        self._search_obj = search
+        outcome = search.falsify()
+        res = self.result
+        res.examples = outcome.examples
+        res.best_robustness = outcome.best_robustness if outcome.examples else None
+        if outcome.crash is not None:
+            raise outcome.crash
+        if outcome.counterexample is None:
+            res.surrogate = R.Verdict(R.SATISFIED, robustness=outcome.robustness)
+            return None
+        res.surrogate = R.Verdict(R.VIOLATED, robustness=outcome.robustness,
+                                  first_violation_s=outcome.first_violation_s)
+        return outcome.counterexample
+
+    def best_so_far(self) -> tuple[dict[str, Any] | None, float | None]:
+        search = getattr(self, "_search_obj", None)
+        if search is None or search.outcome.best_config is None:
+            return None, None
+        return search.outcome.best_config, search.outcome.best_robustness
+
+    def _escalate(self, cex: dict[str, Any], out: Checked) -> None:
+        from .escalation import escalate
+
+        res = self.result
+        res.counterexample = dict(cex)
+        if self.settings.no_escalate:
+            res.full = R.Verdict(R.SKIPPED, reason="--cps-no-escalate")
+        elif not self.spec.escalate:
+            res.full = R.Verdict(R.SKIPPED, reason="escalate=False on the marker")
+        else:
+            res.full = escalate(self.run_full, self.oracle.judge, cex, self.timeout)
+        kind = {R.CONFIRMED: S.CONFIRMED, R.NOT_REPRODUCED: S.MISMATCH,
+                R.SKIPPED: S.SURROGATE_ONLY}.get(res.full.verdict, S.FULL_FAULT)
+        out.entries.append(S.new_entry(
+            self.spec.property, cex, kind, surrogate=res.surrogate.robustness,
+            full=res.full.verdict, full_robustness=res.full.robustness,
+            reason=res.full.reason))
+
+    def conformance_configs(self, n: int) -> list[dict[str, Any]]:
+        """Boundary-biased and uniform configurations of the whole space.
+
+        The whole space, not only the slice's parameters: the point is to
+        check that what the slice dropped really does not matter.
+        """
+        rng = random.Random(self.seed ^ 0x5EED)
+        half = n // 2
+        return [self.system.space.sample(rng, boundary=0.5) for _ in range(half)] + \
+               [self.system.space.sample(rng) for _ in range(n - half)]
+
+    def _conform(self, out: Checked) -> None:
+        from .escalation import conformance
+
+        n = self.spec.conformance if self.spec.conformance is not None \
+            else self.settings.conformance
+        if n <= 0:
+            return
+        report = conformance(self.conformance_configs(n), self.judge_surrogate,
+                             self.run_full, self.oracle.judge, self.timeout)
+        res = self.result
+        res.agreement = {k: report[k] for k in
+                         ("configs", "agree", "rate", "missed", "faults")}
+        for row in report["missed"]:
+            out.entries.append(S.new_entry(self.spec.property, row["config"], S.MISSED,
+                                           surrogate=row["surrogate"], full=R.CONFIRMED,
+                                           full_robustness=row["full"]))
+        # A sampled configuration the surrogate itself violates is a violation the
+        # search missed: it is a counterexample like any other.
+        found = [r for r in report["disagreements"] + report.get("agreements", [])
+                 if r["surrogate"] < 0]
+        if found:
+            row = found[0]
+            res.surrogate = R.Verdict(R.VIOLATED, robustness=row["surrogate"],
+                                      reason="found by the conformance sample")
+            self._escalate(row["config"], out)

@@ -1,0 +1,117 @@
+"""The ``stl`` marker: what a test asks the plugin to check.
+
+``@pytest.mark.stl(property, system="fixture", max_examples=..., ...)``. The
+marker is read and checked when the test is collected, so a typo in a keyword
+or a malformed property fails before any simulation runs, with a message that
+names the argument.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import CpsError
+
+SIGNATURE = ("stl(property, *, system, max_examples=None, conformance=None, "
+             "full_timeout=None, escalate=True, name=None): check an STL property of "
+             "the System returned by the fixture named `system`: search its surrogate "
+             "for a violation, shrink it, and confirm it on the full model")
+
+
+class MarkerError(CpsError):
+    """The stl marker is used wrongly."""
+
+
+@dataclass(frozen=True)
+class StlSpec:
+    property: str
+    system: str
+    max_examples: int | None = None
+    conformance: int | None = None
+    full_timeout: float | None = None
+    escalate: bool = True
+    name: str | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name or self.property
+
+
+_KEYWORDS = {
+    "system": "the name of a fixture returning a pytest_cpsprop.System",
+    "max_examples": "a positive integer",
+    "conformance": "a non-negative integer",
+    "full_timeout": "a positive number of seconds",
+    "escalate": "True or False",
+    "name": "a short name for reports",
+}
+
+
+def parse_marker(mark: Any) -> StlSpec:
+    """Check a ``pytest.Mark`` named stl and return what it asks for."""
+    args, kwargs = mark.args, dict(mark.kwargs)
+    if "property" in kwargs:
+        args = (kwargs.pop("property"), *args)
+    if len(args) != 1:
+        raise MarkerError(f"stl marker takes exactly one positional argument, the STL "
+                          f"property; got {len(args)}")
+    text = args[0]
+    if not isinstance(text, str) or not text.strip():
+        raise MarkerError(f"stl marker: the property must be a non-empty string, "
+                          f"got {text!r}")
+    unknown = sorted(set(kwargs) - set(_KEYWORDS))
+    if unknown:
+        raise MarkerError(
+            f"stl marker: unknown keyword argument(s) {', '.join(unknown)}; "
+            f"accepted: {', '.join(sorted(_KEYWORDS))}")
+    if "system" not in kwargs:
+        raise MarkerError("stl marker: system= is required (the name of a fixture that "
+                          "returns a pytest_cpsprop.System)")
+    system = kwargs["system"]
+    if not isinstance(system, str) or not system.isidentifier():
+        raise MarkerError(f"stl marker: system must be {_KEYWORDS['system']}, "
+                          f"got {system!r}")
+    return StlSpec(
+        property=text.strip(),
+        system=system,
+        max_examples=_int(kwargs, "max_examples", minimum=1),
+        conformance=_int(kwargs, "conformance", minimum=0),
+        full_timeout=_positive(kwargs, "full_timeout"),
+        escalate=_bool(kwargs, "escalate"),
+        name=_name(kwargs),
+    )
+
+
+def _int(kwargs: dict, key: str, minimum: int) -> int | None:
+    if key not in kwargs or kwargs[key] is None:
+        return None
+    v = kwargs[key]
+    if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+        raise MarkerError(f"stl marker: {key} must be {_KEYWORDS[key]}, got {v!r}")
+    return v
+
+
+def _positive(kwargs: dict, key: str) -> float | None:
+    if key not in kwargs or kwargs[key] is None:
+        return None
+    v = kwargs[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0) \
+            or not math.isfinite(v):
+        raise MarkerError(f"stl marker: {key} must be {_KEYWORDS[key]}, got {v!r}")
+    return float(v)
+
+
+def _bool(kwargs: dict, key: str) -> bool:
+    v = kwargs.get(key, True)
+    if not isinstance(v, bool):
+        raise MarkerError(f"stl marker: {key} must be {_KEYWORDS[key]}, got {v!r}")
+    return v
+
+
+def _name(kwargs: dict) -> str | None:
+    v = kwargs.get("name")
+    if v is not None and (not isinstance(v, str) or not v.strip()):
+        raise MarkerError(f"stl marker: name must be {_KEYWORDS['name']}, got {v!r}")
+    return v

@@ -1,0 +1,166 @@
+"""Command-line options, their ini twins, and the resolved settings of a run.
+
+Every option ``--cps-x`` has an ini key ``cps_x`` with the same help text. A
+value is taken from the command line if given, else from the ini file, else
+the default, and a bad value is a ``pytest.UsageError`` that names the option
+and where the value came from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import pytest
+
+BACKENDS = ("auto", "numpy", "rtamt")
+
+
+@dataclass(frozen=True)
+class Option:
+    name: str            # without the leading dashes, e.g. "cps-full"
+    help: str
+    kind: str            # "bool" | "int" | "float" | "path" | "choice" | "seed"
+    default: Any = None
+    metavar: str | None = None
+    minimum: float | None = None
+    choices: tuple[str, ...] = ()
+
+    @property
+    def ini(self) -> str:
+        return self.name.replace("-", "_")
+
+    @property
+    def dest(self) -> str:
+        return self.ini
+
+
+OPTIONS = (
+    Option("cps-full", "nightly mode: bigger search budgets, and a conformance sample "
+           "run on the full model wherever the surrogate says 'satisfied'", "bool", False),
+    Option("cps-max-examples", "surrogate examples per stl test; overrides every "
+           "marker's max_examples (default: the marker's, else 100)", "int", None,
+           "N", minimum=1),
+    Option("cps-seed", "seed of every search; the same seed reproduces the same "
+           "search (default 0)", "int", 0, "N", minimum=0),
+    Option("cps-no-escalate", "do not run surrogate counterexamples on the full model "
+           "(full verdict 'skipped')", "bool", False),
+    Option("cps-report", "write a JSON report of every stl test to PATH", "path", None,
+           "PATH"),
+    Option("cps-artifacts", "write traces (CSV, NPZ), configurations (YAML) and plots "
+           "of every counterexample under DIR", "path", None, "DIR"),
+    Option("cps-store", "directory of the counterexample store, relative to the rootdir",
+           "path", ".cpsprop/store", "DIR"),
+    Option("cps-stl-backend", "STL evaluator: auto (numpy where supported, else rtamt), "
+           "numpy, or rtamt", "choice", "auto", "NAME", choices=BACKENDS),
+    Option("cps-full-timeout", "wall-clock seconds one full-model run may take",
+           "float", 300.0, "SECONDS", minimum=0.0),
+    Option("cps-conformance", "configurations in the --cps-full conformance sample "
+           "(boundary-biased and random)", "int", 20, "N", minimum=0),
+    Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
+           minimum=1),
+    Option("cps-campaign", "campaign mode: run N surrogate examples per stl test, "
+           "collect every distinct violation, and write the table and margin figure",
+           "int", None, "N", minimum=1),
+)
+
+
+def add_options(parser: pytest.Parser) -> None:
+    group = parser.getgroup("cpsprop", "property-scoped testing of cyber-physical systems")
+    for opt in OPTIONS:
+        flag = "--" + opt.name
+        if opt.kind == "bool":
+            group.addoption(flag, action="store_true", default=None, dest=opt.dest,
+                            help=opt.help)
+            parser.addini(opt.ini, opt.help, type="bool", default=opt.default)
+        else:
+            group.addoption(flag, action="store", default=None, dest=opt.dest,
+                            metavar=opt.metavar, help=opt.help)
+            parser.addini(opt.ini, opt.help, default=None)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The resolved options of one run."""
+
+    full: bool
+    max_examples: int | None
+    seed: int
+    no_escalate: bool
+    report: Path | None
+    artifacts: Path | None
+    store: Path
+    stl_backend: str
+    full_timeout: float
+    conformance: int
+    full_factor: int
+    campaign: int | None
+
+    @property
+    def profile(self) -> str:
+        return "full" if self.full else "default"
+
+
+def resolve(config: pytest.Config) -> Settings:
+    values = {opt.dest: _value(config, opt) for opt in OPTIONS}
+    root = Path(config.rootpath)
+    for key in ("report", "artifacts", "store"):
+        name = "cps_" + key
+        if values[name] is not None:
+            values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \
+                else Path(values[name])
+    return Settings(**{k[len("cps_"):]: v for k, v in values.items()})
+
+
+def _value(config: pytest.Config, opt: Option) -> Any:
+    raw = config.getoption(opt.dest)
+    source = f"--{opt.name}"
+    if raw is None:
+        raw = config.getini(opt.ini)
+        source = f"ini option {opt.ini} (in {config.inipath})" if config.inipath \
+            else f"ini option {opt.ini}"
+        if raw is None or raw == "" or raw == []:
+            return opt.default
+    if opt.kind == "bool":
+        return bool(raw)
+    return _CONVERT[opt.kind](opt, raw, source)
+
+
+def _number(cast: Callable[[str], Any], word: str):
+    def convert(opt: Option, raw: Any, source: str) -> Any:
+        try:
+            value = cast(str(raw).strip())
+        except ValueError:
+            raise pytest.UsageError(
+                f"{source}: expected {word}, got {raw!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise pytest.UsageError(f"{source}: expected a finite number, got {raw!r}")
+        if opt.minimum is not None and value < opt.minimum:
+            raise pytest.UsageError(
+                f"{source}: must be at least {opt.minimum:g}, got {raw!r}")
+        return value
+    return convert
+
+
+def _choice(opt: Option, raw: Any, source: str) -> str:
+    value = str(raw).strip()
+    if value not in opt.choices:
+        raise pytest.UsageError(
+            f"{source}: must be one of {', '.join(opt.choices)}, got {raw!r}")
+    return value
+
+
+def _path(opt: Option, raw: Any, source: str) -> str:
+    value = str(raw).strip()
+    if not value:
+        raise pytest.UsageError(f"{source}: expected a path, got an empty value")
+    return value
+
+
+_CONVERT = {
+    "int": _number(int, "an integer"),
+    "float": _number(float, "a number"),
+    "choice": _choice,
+    "path": _path,
+}

@@ -1,0 +1,114 @@
+"""The temporal-logic oracle: from a simulated trace to a verdict.
+
+Both fidelities are judged by the same compiled property over the same
+sampling period, so a surrogate verdict and a full verdict differ only because
+the traces differ. Parameters the property uses as constants
+(``battery < battery_critical``) enter as constant columns taken from the run's
+configuration.
+
+A property is violated when its robustness at time 0 is negative. The
+instant of violation reported to users is the first sample at which the body
+of an outermost ``always`` is negative (for other shapes, time 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+from .errors import TraceError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
+    from .system import Trace
+
+
+@dataclass
+class Judgement:
+    robustness: float
+    signal: "np.ndarray"             # robustness over time of the whole property
+    first_violation_s: float | None
+
+    @property
+    def violated(self) -> bool:
+        return self.robustness < 0
+
+
+class Oracle:
+    """A property compiled once for a period, judging traces of one test."""
+
+    def __init__(self, prop: Any, period: float, params: Sequence[str],
+                 backend: str = "auto") -> None:
+        self.property = prop
+        self.period = period
+        self.params = tuple(params)
+        self.evaluator = prop.compile(period, backend)
+        body = _always_body(prop)
+        self._body = body.compile(period, backend) if body is not None else None
+
+    @property
+    def backend(self) -> str:
+        return self.evaluator.backend
+
+    def columns(self, trace: "Trace") -> dict[str, Any]:
+        import numpy as np
+
+        n = len(trace)
+        cols = dict(trace.signals)
+        for name in self.params:
+            value = trace.config[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TraceError(f"parameter {name!r} is used as a number in the property "
+                                 f"but its value is {value!r}")
+            cols[name] = np.full(n, float(value))
+        return cols
+
+    def judge(self, trace: "Trace") -> Judgement:
+        cols = self.columns(trace)
+        _check_finite(cols, self.property.identifiers, trace)
+        signal = self.evaluator.robustness(cols)
+        rho = float(signal[0])
+        first = None
+        if rho < 0:
+            first = 0.0
+            if self._body is not None:
+                body = self._body.robustness(cols)
+                bad = (body < 0).nonzero()[0]
+                if len(bad):
+                    first = float(bad[0]) * self.period
+        return Judgement(robustness=rho, signal=signal, first_violation_s=first)
+
+
+def _always_body(prop: Any):
+    """The Property of the body of an outermost ``always``, if there is one."""
+    body = getattr(prop, "always_body", None)
+    return body() if callable(body) else None
+
+
+def _check_finite(cols: Mapping[str, Any], names: Sequence[str], trace: "Trace") -> None:
+    """NaN or inf in a property signal is a fault of the simulator, never a verdict."""
+    import numpy as np
+
+    for name in names:
+        col = cols.get(name)
+        if col is None:
+            continue
+        bad = ~np.isfinite(col)
+        if bad.any():
+            i = int(bad.nonzero()[0][0])
+            raise TraceError(
+                f"signal {name!r} is {col[i]} at t={i * trace.period:.4f} s in the "
+                f"{trace.fidelity} run (config {_short(trace.config)}); a simulator "
+                f"must produce finite values")
+
+
+def _short(config: Mapping[str, Any]) -> str:
+    return "{" + ", ".join(f"{k}={_fmt(v)}" for k, v in config.items()) + "}"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float) and math.isfinite(v):
+        return f"{v:.6g}"
+    return repr(v)

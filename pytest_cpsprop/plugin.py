@@ -1,0 +1,157 @@
+"""pytest hooks of pytest-cpsprop (and only hooks, plus the two fixtures).
+
+Loading this module imports pytest and the standard library, and the plugin's
+light modules; numpy, Hypothesis, rtamt and any simulator are imported only
+when a test marked ``stl`` is collected or run. Results travel as plain data
+on the teardown report, so under xdist the controller alone writes the store,
+the JSON report and the summary.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from . import options, session
+from .errors import CpsError
+from .marker import SIGNATURE
+
+STATE = pytest.StashKey[session.RunState]()
+SPEC = pytest.StashKey["session.StlSpec"]()
+CHECKED = pytest.StashKey[object]()
+REPORT_KEY = "cpsprop"
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """Register the ``cpsprop`` option group and the ``cps_*`` ini keys."""
+    options.add_options(parser)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Register the marker and resolve the settings (bad values: UsageError)."""
+    config.addinivalue_line("markers", SIGNATURE)
+    state = session.RunState(settings=options.resolve(config),
+                             is_worker=hasattr(config, "workerinput"))
+    config.stash[STATE] = state
+    if not state.is_worker:
+        config.pluginmanager.register(_Recorder(state), "cpsprop-recorder")
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    """Plugin version, seed, budget profile and STL backend."""
+    return session.header(config.stash[STATE])
+
+
+class InvalidStlTest(pytest.Collector):
+    """Stands in for a test whose stl marker is malformed: collecting it fails."""
+
+    def __init__(self, *, message: str, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.message = message
+
+    def collect(self):
+        raise self.CollectError(self.message)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_pycollect_makeitem(collector, name, obj):
+    """Check each stl marker at collection; a bad one is a collection error."""
+    result = yield
+    if result is None:
+        return result
+    items = result if isinstance(result, list) else [result]
+    checked = []
+    for item in items:
+        if isinstance(item, pytest.Function):
+            try:
+                spec = session.spec_for(item)
+            except CpsError as exc:
+                item = InvalidStlTest.from_parent(
+                    collector, name=item.name, message=f"{item.nodeid}: {exc}")
+            else:
+                if spec is not None:
+                    item.stash[SPEC] = spec
+        checked.append(item)
+    return checked if isinstance(result, list) else checked[0]
+
+
+@pytest.fixture(autouse=True)
+def _cpsprop_check(request: pytest.FixtureRequest):
+    """Run the property check of an stl test during its setup.
+
+    Setup is where a bad system or a crashing simulator belongs: it makes the
+    test an error, while a violated property fails the call phase.
+    """
+    spec = request.node.stash.get(SPEC, None)
+    if spec is None:
+        return None
+    state = request.config.stash[STATE]
+    checked = session.run_check(request, spec, state)
+    request.node.stash[CHECKED] = checked
+    if checked.error is not None:
+        from .report import error_message
+
+        raise session.CheckError(error_message(checked.result, checked.error))
+    return checked.result
+
+
+@pytest.fixture
+def cps_result(request: pytest.FixtureRequest, _cpsprop_check):
+    """The :class:`~pytest_cpsprop.results.CpsResult` of this stl test."""
+    if _cpsprop_check is None:
+        raise pytest.UsageError(
+            f"{request.node.nodeid}: the cps_result fixture needs @pytest.mark.stl")
+    return _cpsprop_check
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item):
+    """Fail a violated stl test before its body runs; otherwise run the body."""
+    checked = item.stash.get(CHECKED, None)
+    if checked is not None:
+        from .report import junit_properties
+
+        item.user_properties.extend(junit_properties(checked.result))
+        failure = session.failure_for(checked.result)
+        if failure is not None:
+            raise failure
+    return (yield)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call):
+    """Show our messages without tracebacks; attach results to the teardown report."""
+    report = yield
+    if call.excinfo is not None and isinstance(
+            call.excinfo.value, (session.PropertyViolation, session.CheckError)) \
+            and not hasattr(report, "wasxfail"):
+        report.longrepr = str(call.excinfo.value)
+    if call.when == "teardown":
+        checked = item.stash.get(CHECKED, None)
+        if checked is not None:
+            report.__dict__[REPORT_KEY] = {"result": checked.result.to_dict(),
+                                           "entries": checked.entries}
+    return report
+
+
+class _Recorder:
+    """Controller-side collection of results (registered by pytest_configure)."""
+
+    def __init__(self, state: session.RunState) -> None:
+        self.state = state
+
+    def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
+        """Keep the result of each stl test and write its store entries."""
+        session.record(self.state, report, report.__dict__.get(REPORT_KEY))
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    """The ``cpsprop`` section: one row per stl test, and every counterexample."""
+    session.terminal_summary(terminalreporter, config.stash[STATE])
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus) -> None:
+    """Write the JSON report, once, on the controller."""
+    from . import session as glue
+
+    if STATE in session.config.stash:
+        glue.finish(session.config.stash[STATE])

@@ -1,0 +1,213 @@
+"""What a person reads: failure messages, the terminal summary, the JSON report.
+
+Everything here works from plain :class:`~pytest_cpsprop.results.CpsResult`
+data, so the same code serves a serial run and an xdist controller that only
+received results on reports.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable
+
+from . import results as R
+
+SCHEMA_VERSION = 1
+
+_HEADLINES = {
+    "confirmed": "property violated: the surrogate counterexample is confirmed on the "
+                 "full model",
+    "mismatch": "surrogate mismatch: the surrogate violates the property but the full "
+                "model does not reproduce it",
+    "surrogate_only": "property violated on the surrogate (full model not run)",
+    "full_error": "property violated on the surrogate; the full-model run failed",
+    "missed_violation": "missed violation: the full model violates the property where "
+                        "the surrogate is satisfied",
+}
+
+
+def _num(v: float | None, fmt: str = ".4g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    return format(v, fmt)
+
+
+def config_yaml(config: dict[str, Any], indent: str = "    ") -> str:
+    import yaml
+
+    text = yaml.safe_dump(_plain(config), sort_keys=False, default_flow_style=False)
+    return "\n".join(indent + line for line in text.rstrip().splitlines())
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    return value
+
+
+def verdict_line(label: str, v: R.Verdict | None) -> str:
+    if v is None:
+        return f"  {label:<10} -"
+    parts = [f"  {label:<10} {v.verdict}"]
+    if v.robustness is not None:
+        parts.append(f"robustness {_num(v.robustness)}")
+    if v.first_violation_s is not None:
+        parts.append(f"first violation at t={v.first_violation_s:.2f} s")
+    parts.append(f"({v.seconds:.2f} s)")
+    line = "  ".join(parts)
+    if v.reason:
+        line += f"\n  {'':<10} {v.reason}"
+    return line
+
+
+def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
+    """The message of a failing stl test: what failed, where, and what to do."""
+    lines = [f"cpsprop: {_HEADLINES.get(res.outcome, res.outcome)}",
+             f"  property:  {res.property}"]
+    if res.slice:
+        lines.append(f"  {res.slice.line}")
+    sur = res.surrogate
+    if sur is not None:
+        lines.append(verdict_line("surrogate", sur) + f"  [{res.examples} examples]")
+    lines.append(verdict_line("full", res.full))
+    if res.counterexample is not None:
+        lines.append("  counterexample (shrunk; paste into a replay or the store):")
+        lines.append(config_yaml(res.counterexample))
+    if res.agreement:
+        a = res.agreement
+        lines.append(f"  conformance: {a['agree']}/{a['configs']} configurations agree")
+        for row in a.get("missed", [])[:3]:
+            lines.append(f"    missed: full robustness {_num(row['full'])}, surrogate "
+                         f"{_num(row['surrogate'])} at")
+            lines.append(config_yaml(row["config"], indent="      "))
+    for rp in res.replays:
+        lines.append(f"  replayed stored {rp.key}: {rp.status}")
+    if store_path:
+        lines.append(f"  stored in: {store_path}")
+    for path in res.artifacts:
+        lines.append(f"  artifact: {path}")
+    lines.append(f"  reproduce: pytest '{res.nodeid}' --cps-seed=<seed of this run>")
+    return "\n".join(lines)
+
+
+def error_message(res: R.CpsResult, cause: BaseException) -> str:
+    lines = [f"cpsprop: {type(cause).__name__}: {cause}", f"  property:  {res.property}"]
+    if res.slice:
+        lines.append(f"  {res.slice.line}")
+    config = getattr(cause, "config", None)
+    if config:
+        lines.append("  configuration (kept in the store as a crash entry):")
+        lines.append(config_yaml(config))
+    return "\n".join(lines)
+
+
+def summary_rows(results: Iterable[R.CpsResult]) -> list[str]:
+    """One row per stl test, for the ``cpsprop`` terminal summary section."""
+    rows = [f"{'test':<48} {'examples':>8} {'surrogate':>10} {'full':>15} "
+            f"{'agree':>7} {'t_sur':>7} {'t_full':>7}"]
+    for r in results:
+        name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
+        sur = r.surrogate.verdict if r.surrogate else ("error" if r.error else "-")
+        full = r.full.verdict if r.full else "-"
+        agree = "-"
+        if r.agreement and r.agreement.get("configs"):
+            agree = f"{r.agreement['agree']}/{r.agreement['configs']}"
+        t_sur = f"{r.surrogate.seconds:.2f}" if r.surrogate else "-"
+        t_full = f"{r.full.seconds:.2f}" if r.full else "-"
+        rows.append(f"{name:<48} {r.examples:>8} {sur:>10} {full:>15} {agree:>7} "
+                    f"{t_sur:>7} {t_full:>7}")
+    return rows
+
+
+def counterexample_blocks(results: Iterable[R.CpsResult]) -> list[str]:
+    """Details of every violation, also for tests that are expected to fail."""
+    out = []
+    for r in results:
+        if r.violated or (r.agreement and r.agreement.get("missed")):
+            out.append(f"{r.nodeid}")
+            out.append(failure_message(r))
+    return out
+
+
+def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str,
+                  outcomes: dict[str, str]) -> dict[str, Any]:
+    tests = []
+    for r in results:
+        d = r.to_dict()
+        tests.append({
+            "nodeid": r.nodeid,
+            "outcome": outcomes.get(r.nodeid, "unknown"),
+            "kind": r.outcome,
+            "property": r.property,
+            "name": d.get("name"),
+            "system": r.system,
+            "slice": d["slice"],
+            "examples": r.examples,
+            "surrogate": d["surrogate"],
+            "full": d["full"],
+            "counterexample": d["counterexample"],
+            "agreement": _agreement(r.agreement),
+            "replays": d["replays"],
+            "seed": r.seed,
+            "backend": r.backend,
+            "error": r.error or None,
+            "artifacts": r.artifacts,
+        })
+    return {
+        "schema": "pytest-cpsprop/report",
+        "schema_version": SCHEMA_VERSION,
+        "plugin_version": version,
+        "seed": settings.seed,
+        "profile": settings.profile,
+        "stl_backend": settings.stl_backend,
+        "tests": tests,
+    }
+
+
+def _agreement(a: dict[str, Any] | None) -> dict[str, Any] | None:
+    if not a:
+        return None
+    return {"configs": a["configs"], "agree": a["agree"], "rate": a["rate"],
+            "missed": len(a.get("missed", []))}
+
+
+def write_json(path: Path, doc: dict[str, Any]) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        json.dump(doc, fh, indent=2, default=_default)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def _default(value: Any) -> Any:
+    if hasattr(value, "item"):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serializable: {value!r}")
+
+
+def junit_properties(res: R.CpsResult) -> list[tuple[str, Any]]:
+    props = [("cps_property", res.property), ("cps_examples", res.examples),
+             ("cps_kind", res.outcome)]
+    if res.surrogate:
+        props += [("cps_surrogate_verdict", res.surrogate.verdict),
+                  ("cps_surrogate_robustness", _num(res.surrogate.robustness, ".6g"))]
+    if res.full:
+        props += [("cps_full_verdict", res.full.verdict),
+                  ("cps_full_robustness", _num(res.full.robustness, ".6g"))]
+    if res.slice:
+        props.append(("cps_slice", res.slice.line))
+    return props

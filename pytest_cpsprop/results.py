@@ -1,0 +1,126 @@
+"""Plain result records: what one stl test found, as data.
+
+These dataclasses are the only thing that crosses process boundaries (xdist
+workers to the controller) and the only thing the JSON report, the store and
+the terminal summary are made of, so they hold plain values and round-trip
+through ``to_dict`` / ``from_dict``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+# Surrogate verdicts.
+VIOLATED = "violated"
+SATISFIED = "satisfied"
+# Full-model verdicts.
+CONFIRMED = "confirmed"
+NOT_REPRODUCED = "not_reproduced"
+SKIPPED = "skipped"
+ERROR = "error"
+TIMEOUT = "timeout"
+# Store entry states after a replay.
+STILL_FAILING = "still_failing"
+FIXED = "fixed"
+
+
+@dataclass
+class SliceInfo:
+    kept: list[str]
+    dropped: list[str]
+    signals: list[str]
+    stand_ins: dict[str, str]
+    state_dims: dict[str, int]
+    line: str
+
+    @classmethod
+    def from_slice(cls, sl: Any) -> "SliceInfo":
+        return cls(kept=list(sl.kept), dropped=list(sl.dropped),
+                   signals=list(sl.property_signals), stand_ins=dict(sl.stand_ins),
+                   state_dims=dict(sl.state_dims), line=sl.line())
+
+
+@dataclass
+class Verdict:
+    """One fidelity's judgement of one configuration."""
+
+    verdict: str
+    robustness: float | None = None
+    seconds: float = 0.0
+    reason: str = ""
+    first_violation_s: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Replay:
+    """A stored counterexample replayed at the start of a run."""
+
+    key: str
+    config: dict[str, Any]
+    status: str
+    robustness: float | None
+    previous: str
+
+
+@dataclass
+class CpsResult:
+    """Everything the plugin learned for one stl test.
+
+    The ``cps_result`` fixture hands this object to the test body, so users can
+    add assertions (``assert cps_result.examples >= 100``).
+    """
+
+    nodeid: str
+    property: str
+    system: str = ""
+    slice: SliceInfo | None = None
+    examples: int = 0
+    surrogate: Verdict | None = None
+    full: Verdict | None = None
+    counterexample: dict[str, Any] | None = None
+    agreement: dict[str, Any] | None = None
+    replays: list[Replay] = field(default_factory=list)
+    seed: int | None = None
+    backend: str = ""
+    profile: str = "default"
+    artifacts: list[str] = field(default_factory=list)
+    error: str = ""
+    distinct: list[dict[str, Any]] = field(default_factory=list)
+    best_robustness: float | None = None
+
+    @property
+    def violated(self) -> bool:
+        return self.surrogate is not None and self.surrogate.verdict == VIOLATED
+
+    @property
+    def outcome(self) -> str:
+        """The failure kind this result stands for, or ``"passed"``."""
+        if self.error:
+            return "error"
+        if self.agreement and self.agreement.get("missed"):
+            return "missed_violation"
+        if not self.violated:
+            return "passed"
+        full = self.full.verdict if self.full else SKIPPED
+        return {CONFIRMED: "confirmed", NOT_REPRODUCED: "mismatch",
+                ERROR: "full_error", TIMEOUT: "full_error"}.get(full, "surrogate_only")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "CpsResult":
+        data = dict(data)
+        known = {f.name for f in fields(cls)}
+        data = {k: v for k, v in data.items() if k in known}
+        if data.get("slice") is not None:
+            data["slice"] = SliceInfo(**data["slice"])
+        for key in ("surrogate", "full"):
+            if data.get(key) is not None:
+                data[key] = Verdict(**data[key])
+        data["replays"] = [Replay(**r) for r in data.get("replays", [])]
+        return cls(**data)

@@ -1,0 +1,171 @@
+"""Falsification on the surrogate, driven by Hypothesis.
+
+Hypothesis draws configurations from the (reduced) space, each is simulated on
+the property slice and judged by the oracle; ``hypothesis.target`` steers the
+search towards low robustness, and the first violation is shrunk by
+Hypothesis to a minimal configuration. Hypothesis's own example database is
+not used: the plugin keeps a reviewable counterexample store instead, so a
+run is reproduced from its seed alone.
+
+The best configuration seen so far (lowest robustness) is tracked outside
+Hypothesis, so an interrupted search can still hand over what it found.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from .errors import CpsError, SimulationError
+
+
+class _Violation(Exception):
+    """Raised inside the Hypothesis test so that Hypothesis shrinks the example."""
+
+    def __init__(self, config: Mapping[str, Any], robustness: float) -> None:
+        super().__init__(f"robustness {robustness:.6g}")
+        self.config = dict(config)
+        self.robustness = robustness
+
+
+@dataclass
+class Outcome:
+    """What one search found."""
+
+    examples: int = 0
+    seconds: float = 0.0
+    counterexample: dict[str, Any] | None = None
+    robustness: float | None = None           # of the counterexample, or the minimum seen
+    best_config: dict[str, Any] | None = None
+    best_robustness: float = math.inf
+    first_violation_s: float | None = None
+    violations: list[tuple[dict[str, Any], float]] = field(default_factory=list)
+    crash: SimulationError | CpsError | None = None
+    interrupted: bool = False
+
+
+ProgressFn = Callable[[int, float], None]
+
+
+class Search:
+    """Search the surrogate of one property for a violating configuration."""
+
+    def __init__(self, *, space: Any, free: tuple[str, ...], evaluate: Callable,
+                 seed: int, max_examples: int, progress: ProgressFn | None = None) -> None:
+        self.space = space
+        self.free = free
+        self.evaluate = evaluate          # config -> Judgement (runs the surrogate)
+        self.seed = seed
+        self.max_examples = max_examples
+        self.progress = progress
+        self.outcome = Outcome()
+
+    def _fixed(self) -> dict[str, Any]:
+        defaults = self.space.defaults()
+        return {n: v for n, v in defaults.items() if n not in self.free}
+
+    def _observe(self, config: Mapping[str, Any]):
+        out = self.outcome
+        out.examples += 1
+        judgement = self.evaluate(config)
+        rho = judgement.robustness
+        if rho < out.best_robustness:
+            out.best_robustness = rho
+            out.best_config = dict(config)
+        if self.progress is not None:
+            self.progress(out.examples, out.best_robustness)
+        return judgement
+
+    def _settings(self, max_examples: int):
+        from hypothesis import HealthCheck, Verbosity, settings
+
+        return settings(max_examples=max_examples, deadline=None, database=None,
+                        verbosity=Verbosity.quiet, print_blob=False,
+                        report_multiple_bugs=False,
+                        suppress_health_check=list(HealthCheck))
+
+    def falsify(self) -> Outcome:
+        """Find and shrink one violation; stop at the first one."""
+        from hypothesis import given, seed, target
+
+        started = time.perf_counter()
+        last: dict[str, Any] = {}
+
+        @seed(self.seed)
+        @self._settings(self.max_examples)
+        @given(self.space.strategy(fixed=self._fixed()))
+        def probe(config):
+            judgement = self._observe(config)
+            target(-judgement.robustness, label="negated robustness")
+            if judgement.violated:
+                last["first"] = judgement.first_violation_s
+                raise _Violation(config, judgement.robustness)
+
+        out = self.outcome
+        try:
+            probe()
+        except _Violation as v:
+            out.counterexample = v.config
+            out.robustness = v.robustness
+            out.first_violation_s = last.get("first")
+        except (SimulationError, CpsError) as exc:
+            out.crash = exc
+        except KeyboardInterrupt:
+            out.interrupted = True
+            raise
+        except Exception as exc:
+            _reraise_flaky(exc, out)
+        finally:
+            out.seconds = time.perf_counter() - started
+        if out.counterexample is None and out.robustness is None:
+            out.robustness = out.best_robustness if out.examples else None
+        return out
+
+    def campaign(self, runs: int, *, stop: Callable[[], bool] | None = None) -> Outcome:
+        """Keep searching past the first violation; collect distinct violations."""
+        from hypothesis import given, seed, target
+
+        started = time.perf_counter()
+        seen: set[tuple] = set()
+
+        @seed(self.seed)
+        @self._settings(runs)
+        @given(self.space.strategy(fixed=self._fixed()))
+        def probe(config):
+            judgement = self._observe(config)
+            target(-judgement.robustness, label="negated robustness")
+            key = tuple(sorted((k, _rounded(v)) for k, v in config.items()))
+            if judgement.violated and key not in seen:
+                seen.add(key)
+                self.outcome.violations.append((dict(config), judgement.robustness))
+
+        out = self.outcome
+        try:
+            probe()
+        except (SimulationError, CpsError) as exc:
+            out.crash = exc
+        except KeyboardInterrupt:
+            out.interrupted = True
+        finally:
+            out.seconds = time.perf_counter() - started
+        return out
+
+
+def _rounded(v: Any) -> Any:
+    """Configurations that differ below print precision are the same violation."""
+    return round(v, 9) if isinstance(v, float) else v
+
+
+def _reraise_flaky(exc: Exception, out: Outcome) -> None:
+    """Hypothesis says Flaky when a failing example passes on replay."""
+    from hypothesis.errors import Flaky
+
+    if isinstance(exc, Flaky) or type(exc).__name__ in {"FlakyFailure", "FlakyReplay"}:
+        config = out.best_config or {}
+        raise CpsError(
+            "the surrogate is not deterministic: a configuration that violated the "
+            "property passed when Hypothesis ran it again. Seed every random source "
+            f"from the configuration. Last lowest-robustness config: {config}") from None
+    raise exc

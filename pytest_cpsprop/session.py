@@ -1,0 +1,222 @@
+"""Per-run state and the glue between pytest's hooks and the pipeline.
+
+``plugin.py`` holds hooks only; each hook calls one function here. State lives
+in ``config.stash`` (see :class:`RunState`), never in module globals, so
+several pytest runs in one process (pytester) and xdist workers stay apart.
+Heavy modules (numpy, Hypothesis, rtamt, the simulators) are imported inside
+these functions, only once a marked test is collected or run.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+
+from . import __version__
+from .errors import CpsError
+from .marker import StlSpec, parse_marker
+from .options import Settings
+
+
+class CpspropWarning(pytest.PytestWarning):
+    """Something the plugin noticed that does not stop the run (a corrupt store file)."""
+
+
+class PropertyViolation(AssertionError):
+    """An stl test failed: the message is the full, human-readable report."""
+
+
+class ConfirmedViolation(PropertyViolation):
+    """Violated on the surrogate and confirmed on the full model.
+
+    ``@pytest.mark.xfail(raises=ConfirmedViolation, strict=True)`` documents a
+    known bug: the test is expected to fail exactly this way.
+    """
+
+
+class SurrogateMismatch(PropertyViolation):
+    """The surrogate violates the property where the full model does not."""
+
+
+class MissedViolation(PropertyViolation):
+    """The full model violates the property where the surrogate is satisfied."""
+
+
+class FullModelFault(PropertyViolation):
+    """A surrogate violation whose full-model run crashed or timed out."""
+
+
+class SurrogateOnlyViolation(PropertyViolation):
+    """Violated on the surrogate; the full model was not run."""
+
+
+_FAILURES = {"confirmed": ConfirmedViolation, "mismatch": SurrogateMismatch,
+             "missed_violation": MissedViolation, "full_error": FullModelFault,
+             "surrogate_only": SurrogateOnlyViolation}
+
+
+class CheckError(Exception):
+    """Raised at setup when the check itself cannot be done (bad input, crash)."""
+
+
+@dataclass
+class RunState:
+    settings: Settings
+    is_worker: bool
+    results: list[Any] = field(default_factory=list)        # CpsResult, controller side
+    outcomes: dict[str, str] = field(default_factory=dict)
+    notes: set[str] = field(default_factory=set)
+    store_paths: dict[str, str] = field(default_factory=dict)
+
+
+def header(state: RunState) -> str:
+    s = state.settings
+    return (f"cpsprop: pytest-cpsprop {__version__}, seed {s.seed}, profile {s.profile}, "
+            f"stl backend {s.stl_backend}")
+
+
+def spec_for(item: pytest.Item) -> StlSpec | None:
+    """The checked stl marker of ``item``; raises CpsError if it is malformed."""
+    marks = list(item.iter_markers("stl"))
+    if not marks:
+        return None
+    if len(marks) > 1:
+        raise CpsError(f"{item.nodeid}: one stl marker per test (found {len(marks)}); "
+                       f"write one test per property, or combine them with 'and'")
+    spec = parse_marker(marks[0])
+    from .stl import as_property
+
+    as_property(spec.property)  # a syntax error fails collection, not the run
+    return spec
+
+
+def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> Any:
+    from .system import System
+
+    try:
+        value = request.getfixturevalue(spec.system)
+    except pytest.FixtureLookupError:
+        raise CheckError(
+            f"stl marker: system={spec.system!r} names no fixture visible to "
+            f"{request.node.nodeid}; define a fixture that returns a "
+            f"pytest_cpsprop.System") from None
+    if not isinstance(value, System):
+        raise CheckError(
+            f"stl marker: fixture {spec.system!r} returned {type(value).__name__} "
+            f"({value!r:.80}), not a pytest_cpsprop.System")
+    return value
+
+
+def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
+    """The pipeline for one test, with interrupt safety and clear errors."""
+    from .check import Checker
+    from .store import INTERRUPTED, Store, new_entry
+
+    item = request.node
+    system = get_system(request, spec)
+    store = Store(state.settings.store)
+    try:
+        checker = Checker(nodeid=item.nodeid, spec=spec, system=system,
+                          settings=state.settings, store=store,
+                          progress=_progress(request.config, item.nodeid))
+    except CpsError as exc:
+        raise CheckError(f"{item.nodeid}: {exc}") from None
+    try:
+        checked = checker.check()
+    except KeyboardInterrupt:
+        config, rho = checker.best_so_far()
+        if config is not None:  # no counterexample is ever lost, even on Ctrl-C
+            store.record(item.nodeid, [new_entry(spec.property, config, INTERRUPTED,
+                                                 surrogate=rho)])
+        raise
+    for problem in checked.problems:
+        warnings.warn(CpspropWarning(problem), stacklevel=1)
+    if checked.result.full and checked.result.full.reason.endswith("not installed"):
+        state.notes.add(f"full model skipped: {checked.result.full.reason}; the surrogate "
+                        f"still ran (install the 'full' extra)")
+    return checked
+
+
+def failure_for(result: Any) -> PropertyViolation | None:
+    from .report import failure_message
+
+    kind = result.outcome
+    cls = _FAILURES.get(kind)
+    return cls(failure_message(result)) if cls else None
+
+
+def _progress(config: pytest.Config, nodeid: str):
+    """Live progress on a terminal; silent under -q, xdist, or a pipe."""
+    tr = config.pluginmanager.get_plugin("terminalreporter")
+    capman = config.pluginmanager.get_plugin("capturemanager")
+    if tr is None or not getattr(tr, "isatty", False) or config.get_verbosity() < 0 \
+            or hasattr(config, "workerinput"):
+        return None
+    every = 10
+
+    def show(examples: int, best: float) -> None:
+        if examples % every:
+            return
+        text = f"\r  cpsprop {nodeid}: {examples} examples, best robustness {best:.4g}"
+        if capman is not None:
+            with capman.global_and_fixture_disabled():
+                tr.write(text, flush=True)
+        else:
+            tr.write(text, flush=True)
+
+    return show
+
+
+def record(state: RunState, report: pytest.TestReport, data: dict | None) -> None:
+    """Remember outcomes; on the teardown report, keep the result and store entries."""
+    if report.when == "call" or (report.when == "setup" and report.outcome != "passed"):
+        outcome = "xfailed" if hasattr(report, "wasxfail") and report.skipped else \
+            report.outcome
+        if report.when == "setup" and report.failed:
+            outcome = "error"
+        state.outcomes[report.nodeid] = outcome
+    if report.when != "teardown" or not data:
+        return
+    from .results import CpsResult
+    from .store import Store
+
+    result = CpsResult.from_dict(data["result"])
+    state.results.append(result)
+    entries = data.get("entries") or []
+    if entries:
+        store = Store(state.settings.store)
+        for problem in store.record(result.nodeid, entries):
+            state.notes.add(problem)
+        state.store_paths[result.nodeid] = str(store.path_for(result.nodeid))
+
+
+def terminal_summary(tr: Any, state: RunState) -> None:
+    from .report import counterexample_blocks, summary_rows
+
+    if state.is_worker or not (state.results or state.notes):
+        return
+    tr.write_sep("=", "cpsprop")
+    for row in summary_rows(state.results):
+        tr.write_line(row)
+    if tr.config.get_verbosity() >= 0:
+        for block in counterexample_blocks(state.results):
+            tr.write_line("")
+            tr.write_line(block)
+    for nodeid, path in sorted(state.store_paths.items()):
+        tr.write_line(f"store: {path}")
+    for note in sorted(state.notes):
+        tr.write_line(f"note: {note}")
+
+
+def finish(state: RunState) -> None:
+    """Write the JSON report, once, on the controller."""
+    if state.is_worker or state.settings.report is None:
+        return
+    from .report import json_document, write_json
+
+    doc = json_document(state.results, settings=state.settings, version=__version__,
+                        outcomes=state.outcomes)
+    write_json(state.settings.report, doc)

@@ -1,0 +1,418 @@
+"""The configuration space a search explores.
+
+A configuration is one point of the space: initial state, mission and
+controller parameters. Parameters are bounded floats, bounded integers or
+finite choices, and may be ordered (``min_deploy_alt <= max_deploy_alt``).
+
+Ordering constraints are satisfied by construction: parameters are drawn in
+the order of the constraint graph and each one's range is narrowed by what
+was already drawn and by what its successors can still reach. Rejection
+sampling would starve Hypothesis on tight orders; construction also keeps
+shrinking inside the space.
+
+Spaces can be written in Python or in YAML (``safe_load`` only):
+
+.. code-block:: yaml
+
+    parameters:
+      battery0: {type: float, low: 0.05, high: 1.0, unit: "1"}
+      min_deploy_alt: {type: float, low: 5, high: 100, unit: m}
+      max_deploy_alt: {type: float, low: 5, high: 150, unit: m}
+      patched: {type: choice, options: [false, true]}
+    constraints:
+      - min_deploy_alt <= max_deploy_alt
+
+Hypothesis is imported only when a strategy is asked for.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+from .errors import SpaceError
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CONSTRAINT = re.compile(r"^\s*([A-Za-z_]\w*)\s*(<=|>=)\s*([A-Za-z_]\w*)\s*$")
+
+
+@dataclass(frozen=True)
+class Param:
+    """Base of the parameter kinds; ``default`` is used when a config omits it."""
+
+    name: str
+
+    def _check_name(self) -> None:
+        if not isinstance(self.name, str) or not _NAME.match(self.name):
+            raise SpaceError(f"parameter name {self.name!r} is not an identifier")
+
+
+@dataclass(frozen=True)
+class Float(Param):
+    low: float = 0.0
+    high: float = 1.0
+    default: float | None = None
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        self._check_name()
+        for bound in ("low", "high"):
+            v = getattr(self, bound)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SpaceError(f"parameter {self.name!r}: {bound} must be a finite "
+                                 f"number, got {v!r}")
+        if self.low > self.high:
+            raise SpaceError(f"parameter {self.name!r}: low {self.low} > high {self.high}")
+        if self.default is not None and not self.low <= self.default <= self.high:
+            raise SpaceError(f"parameter {self.name!r}: default {self.default} is outside "
+                             f"[{self.low}, {self.high}]")
+
+    @property
+    def fallback(self) -> float:
+        return float(self.default) if self.default is not None else float(self.low)
+
+    def contains(self, value: Any) -> bool:
+        return (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and self.low <= value <= self.high)
+
+
+@dataclass(frozen=True)
+class Int(Param):
+    low: int = 0
+    high: int = 1
+    default: int | None = None
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        self._check_name()
+        for bound in ("low", "high"):
+            v = getattr(self, bound)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise SpaceError(f"parameter {self.name!r}: {bound} must be an integer, "
+                                 f"got {v!r}")
+        if self.low > self.high:
+            raise SpaceError(f"parameter {self.name!r}: low {self.low} > high {self.high}")
+        if self.default is not None and not self.low <= self.default <= self.high:
+            raise SpaceError(f"parameter {self.name!r}: default {self.default} is outside "
+                             f"[{self.low}, {self.high}]")
+
+    @property
+    def fallback(self) -> int:
+        return int(self.default) if self.default is not None else int(self.low)
+
+    def contains(self, value: Any) -> bool:
+        return isinstance(value, int) and not isinstance(value, bool) \
+            and self.low <= value <= self.high
+
+
+@dataclass(frozen=True)
+class Choice(Param):
+    options: tuple = ()
+    default: Any = None
+
+    def __post_init__(self) -> None:
+        self._check_name()
+        object.__setattr__(self, "options", tuple(self.options))
+        if not self.options:
+            raise SpaceError(f"parameter {self.name!r}: a choice needs at least one option")
+        if self.default is not None and self.default not in self.options:
+            raise SpaceError(f"parameter {self.name!r}: default {self.default!r} is not "
+                             f"one of {list(self.options)}")
+
+    @property
+    def fallback(self) -> Any:
+        return self.default if self.default is not None else self.options[0]
+
+    def contains(self, value: Any) -> bool:
+        return any(value == o and type(value) is type(o) for o in self.options)
+
+
+@dataclass(frozen=True)
+class Order:
+    """``lower <= upper`` between two numeric parameters."""
+
+    lower: str
+    upper: str
+
+    @classmethod
+    def parse(cls, text: str) -> "Order":
+        m = _CONSTRAINT.match(text) if isinstance(text, str) else None
+        if not m:
+            raise SpaceError(f"constraint {text!r} is not of the form 'a <= b' or 'a >= b'")
+        a, op, b = m.groups()
+        return cls(a, b) if op == "<=" else cls(b, a)
+
+    def __str__(self) -> str:
+        return f"{self.lower} <= {self.upper}"
+
+
+@dataclass(frozen=True)
+class Space:
+    """Parameters plus ordering constraints; the domain of a search."""
+
+    params: tuple[Param, ...]
+    constraints: tuple[Order, ...] = field(default=())
+    source: str = ""
+
+    def __init__(self, params: Iterable[Param], constraints: Iterable[Order | str] = (),
+                 source: str = "") -> None:
+        params = tuple(params)
+        orders = tuple(c if isinstance(c, Order) else Order.parse(c) for c in constraints)
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "constraints", orders)
+        object.__setattr__(self, "source", source)
+        self._validate()
+        object.__setattr__(self, "_order", _draw_order(self))
+        object.__setattr__(self, "_bounds", _reachable_bounds(self))
+
+    # -- construction from data ----------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "") -> "Space":
+        where = f" in {source}" if source else ""
+        if not isinstance(data, Mapping):
+            raise SpaceError(f"a space{where} must be a mapping with 'parameters', "
+                             f"got {type(data).__name__}")
+        unknown = set(data) - {"parameters", "constraints"}
+        if unknown:
+            raise SpaceError(f"unknown key(s) {sorted(unknown)} in space{where}; "
+                             f"expected 'parameters' and 'constraints'")
+        raw = data.get("parameters") or {}
+        if not isinstance(raw, Mapping):
+            raise SpaceError(f"'parameters'{where} must map names to definitions")
+        params = [_param_from_dict(name, spec, where) for name, spec in raw.items()]
+        constraints = data.get("constraints") or []
+        if isinstance(constraints, str) or not isinstance(constraints, Sequence):
+            raise SpaceError(f"'constraints'{where} must be a list of 'a <= b' strings")
+        return cls(params, constraints, source=source)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "Space":
+        """Load a space from a YAML file; only plain YAML is accepted (safe_load)."""
+        import yaml
+
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise SpaceError(f"cannot read space file {path}: {exc}") from exc
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            line = f", line {mark.line + 1} column {mark.column + 1}" if mark else ""
+            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise SpaceError(f"space file {path}{line}: {problem} (only plain YAML is "
+                             f"accepted: no python tags)") from None
+        return cls.from_dict(data or {}, source=str(path))
+
+    # -- queries ----------------------------------------------------------------
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.params)
+
+    def __getitem__(self, name: str) -> Param:
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def defaults(self) -> dict[str, Any]:
+        """A valid configuration made of defaults, clamped to satisfy the orders."""
+        config = {}
+        for name in self._order:
+            p = self[name]
+            value = p.fallback
+            if isinstance(p, (Float, Int)):
+                lo, hi = self._range(name, config)
+                value = min(max(value, lo), hi)
+            config[name] = value
+        return {n: config[n] for n in self.names}
+
+    def complete(self, config: Mapping[str, Any]) -> dict[str, Any]:
+        """``config`` with missing parameters filled from defaults, then checked."""
+        unknown = set(config) - set(self.names)
+        if unknown:
+            raise SpaceError(f"configuration has unknown parameter(s) {sorted(unknown)}; "
+                             f"the space declares {', '.join(self.names)}")
+        full = {**self.defaults(), **dict(config)}
+        self.check(full)
+        return full
+
+    def check(self, config: Mapping[str, Any]) -> None:
+        for p in self.params:
+            if not p.contains(config[p.name]):
+                raise SpaceError(f"parameter {p.name!r}: value {config[p.name]!r} is "
+                                 f"outside the space ({_describe(p)})")
+        for c in self.constraints:
+            if not config[c.lower] <= config[c.upper]:
+                raise SpaceError(f"configuration breaks constraint {c}: "
+                                 f"{config[c.lower]!r} > {config[c.upper]!r}")
+
+    # -- generation --------------------------------------------------------------
+    def strategy(self, fixed: Mapping[str, Any] | None = None):
+        """A Hypothesis strategy of configurations (dicts), valid by construction.
+
+        Parameters in ``fixed`` are held at the given values (the search over a
+        slice holds what the slice does not use at its defaults).
+        """
+        from hypothesis import strategies as st
+
+        fixed = dict(fixed or {})
+
+        @st.composite
+        def configs(draw):
+            config: dict[str, Any] = {}
+            for name in self._order:
+                if name in fixed:
+                    config[name] = fixed[name]
+                else:
+                    config[name] = draw(self._param_strategy(name, config))
+            return {n: config[n] for n in self.names}
+
+        return configs()
+
+    def _param_strategy(self, name: str, config: Mapping[str, Any]):
+        from hypothesis import strategies as st
+
+        p = self[name]
+        if isinstance(p, Choice):
+            return st.sampled_from(p.options)
+        lo, hi = self._range(name, config)
+        if isinstance(p, Int):
+            return st.integers(min_value=int(math.ceil(lo)), max_value=int(math.floor(hi)))
+        return st.floats(min_value=float(lo), max_value=float(hi),
+                         allow_nan=False, allow_infinity=False)
+
+    def _range(self, name: str, config: Mapping[str, Any]) -> tuple[float, float]:
+        """Range for ``name`` given the parameters already drawn."""
+        lo, hi = self._bounds[name]
+        for c in self.constraints:
+            if c.upper == name and c.lower in config:
+                lo = max(lo, config[c.lower])
+            if c.lower == name and c.upper in config:
+                hi = min(hi, config[c.upper])
+        return lo, hi
+
+    def sample(self, rng, *, boundary: float = 0.0,
+               fixed: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """A configuration from ``rng`` (a ``random.Random``): uniform, or with
+        probability ``boundary`` per parameter at an end of its current range."""
+        config: dict[str, Any] = {}
+        fixed = dict(fixed or {})
+        for name in self._order:
+            p = self[name]
+            if name in fixed:
+                config[name] = fixed[name]
+                continue
+            if isinstance(p, Choice):
+                config[name] = rng.choice(p.options)
+                continue
+            lo, hi = self._range(name, config)
+            if rng.random() < boundary:
+                value = rng.choice((lo, hi))
+            else:
+                value = rng.uniform(lo, hi)
+            if isinstance(p, Int):
+                value = rng.randint(int(math.ceil(lo)), int(math.floor(hi))) \
+                    if value not in (lo, hi) else int(value)
+            config[name] = value
+        return {n: config[n] for n in self.names}
+
+    # -- validation ---------------------------------------------------------------
+    def _validate(self) -> None:
+        where = f" ({self.source})" if self.source else ""
+        if not self.params:
+            raise SpaceError(f"the configuration space{where} is empty: declare at least "
+                             f"one parameter")
+        names = [p.name for p in self.params]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise SpaceError(f"parameter(s) {sorted(dup)} declared twice{where}")
+        for c in self.constraints:
+            for n in (c.lower, c.upper):
+                if n not in names:
+                    raise SpaceError(f"constraint {c}{where} names unknown parameter {n!r}")
+                if isinstance(self[n], Choice):
+                    raise SpaceError(f"constraint {c}{where}: parameter {n!r} is a choice, "
+                                     f"orders apply to numbers only")
+            if c.lower == c.upper:
+                raise SpaceError(f"constraint {c}{where} relates {c.lower!r} to itself")
+
+
+def _describe(p: Param) -> str:
+    if isinstance(p, Choice):
+        return f"one of {list(p.options)}"
+    return f"[{p.low}, {p.high}]"
+
+
+def _param_from_dict(name: Any, spec: Any, where: str) -> Param:
+    if not isinstance(spec, Mapping):
+        raise SpaceError(f"parameter {name!r}{where}: expected a mapping with 'type', "
+                         f"got {spec!r}")
+    spec = dict(spec)
+    kind = spec.pop("type", "float")
+    try:
+        if kind == "float":
+            return Float(name, **spec)
+        if kind in ("int", "integer"):
+            return Int(name, **spec)
+        if kind == "choice":
+            return Choice(name, **spec)
+    except TypeError as exc:
+        raise SpaceError(f"parameter {name!r}{where}: {exc}") from None
+    raise SpaceError(f"parameter {name!r}{where}: unknown type {kind!r} "
+                     f"(float, int or choice)")
+
+
+def _draw_order(space: Space) -> tuple[str, ...]:
+    """Parameters in topological order of the constraints; a cycle is refused."""
+    succ: dict[str, list[str]] = {n: [] for n in space.names}
+    for c in space.constraints:
+        succ[c.lower].append(c.upper)
+    order: list[str] = []
+    state: dict[str, int] = {}
+
+    def visit(n: str, path: list[str]) -> None:
+        if state.get(n) == 2:
+            return
+        if state.get(n) == 1:
+            cycle = path[path.index(n):] + [n]
+            raise SpaceError("contradictory ordering constraints: "
+                             + " <= ".join(cycle) + " is a cycle")
+        state[n] = 1
+        for m in succ[n]:
+            visit(m, path + [n])
+        state[n] = 2
+        order.append(n)
+
+    for n in space.names:
+        visit(n, [])
+    return tuple(reversed(order))
+
+
+def _reachable_bounds(space: Space) -> dict[str, tuple[float, float]]:
+    """Tighten each numeric range by its order neighbours; empty range -> error.
+
+    lower bounds propagate forward (a <= b lifts b's low to a's low) and upper
+    bounds backward, so whatever is drawn first always leaves room for the rest.
+    """
+    bounds = {p.name: (p.low, p.high) for p in space.params if not isinstance(p, Choice)}
+    order = space._order  # type: ignore[attr-defined]
+    for n in order:
+        for c in space.constraints:
+            if c.lower == n:
+                lo, hi = bounds[c.upper]
+                bounds[c.upper] = (max(lo, bounds[n][0]), hi)
+    for n in reversed(order):
+        for c in space.constraints:
+            if c.upper == n:
+                lo, hi = bounds[c.lower]
+                bounds[c.lower] = (lo, min(hi, bounds[n][1]))
+    for name, (lo, hi) in bounds.items():
+        if lo > hi:
+            raise SpaceError(f"parameter {name!r}: the ordering constraints leave no "
+                             f"value (needs >= {lo} and <= {hi})")
+    return bounds

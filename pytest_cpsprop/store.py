@@ -1,0 +1,221 @@
+"""The counterexample store: every bug found, kept for regression replay.
+
+One YAML file per test under ``.cpsprop/store/`` (ini ``cps_store``), meant to
+be reviewed and committed like a snapshot. Each entry holds the property, the
+configuration, how it failed and what its replay said last. Entries are never
+deleted by the plugin: one that stops failing is marked ``fixed`` and keeps
+being replayed, so a regression shows up as ``regressed``.
+
+Writes are atomic (temporary file in the same directory, then ``os.replace``)
+and read-modify-write cycles hold an advisory lock, so two processes (xdist
+workers, parallel CI jobs) adding entries at once both keep theirs. A file
+that does not parse as a store is reported by name and left untouched; its
+valid entries are still replayed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import hashlib
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+VERSION = 1
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+# Entry kinds.
+CONFIRMED = "confirmed"          # violated on the surrogate and on the full model
+MISMATCH = "mismatch"            # violated on the surrogate, not on the full model
+SURROGATE_ONLY = "surrogate_only"  # violated on the surrogate, full model not run
+MISSED = "missed"                # full model violated where the surrogate did not
+CRASH = "crash"                  # the simulation raised
+INTERRUPTED = "interrupted"      # best configuration when a search was interrupted
+FULL_FAULT = "full_fault"        # the full model crashed or timed out on it
+
+
+@dataclass
+class LoadResult:
+    entries: list[dict[str, Any]]
+    problems: list[str]
+
+
+def file_name(nodeid: str) -> str:
+    """A file name for a test id that cannot leave the store directory."""
+    stem = _UNSAFE.sub("_", nodeid).strip("._")[:80] or "test"
+    digest = hashlib.sha1(nodeid.encode()).hexdigest()[:10]
+    return f"{stem}-{digest}.yaml"
+
+
+def entry_key(prop: str, config: Mapping[str, Any]) -> str:
+    text = prop + "|" + repr(sorted((k, repr(v)) for k, v in config.items()))
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+class Store:
+    """The store directory of one run."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+
+    def path_for(self, nodeid: str) -> Path:
+        path = (self.root / file_name(nodeid)).resolve()
+        if path.parent != self.root.resolve():  # defence in depth; file_name is safe
+            raise ValueError(f"store path for {nodeid!r} escapes {self.root}")
+        return path
+
+    # -- reading --------------------------------------------------------------
+    def load(self, nodeid: str, prop: str | None = None) -> LoadResult:
+        """Entries of ``nodeid`` (for ``prop`` if given), and problems found."""
+        path = self.path_for(nodeid)
+        if not path.exists():
+            return LoadResult([], [])
+        data, problems = _read(path)
+        entries = []
+        for i, entry in enumerate(data.get("entries", []) if data else []):
+            bad = _entry_problem(entry)
+            if bad:
+                problems.append(f"{path}: entry {i + 1} ignored: {bad}")
+                continue
+            if prop is None or entry["property"] == prop:
+                entries.append(entry)
+        return LoadResult(entries, problems)
+
+    # -- writing --------------------------------------------------------------
+    def record(self, nodeid: str, entries: list[dict[str, Any]]) -> list[str]:
+        """Add or update ``entries`` (matched by key); returns problems seen.
+
+        A file that cannot be read as a store is never overwritten: the new
+        entries go to a side file next to it, so nothing is lost either way.
+        """
+        if not entries:
+            return []
+        self.root.mkdir(parents=True, exist_ok=True)
+        path = self.path_for(nodeid)
+        with _locked(self.root / ".lock"):
+            data, problems = _read(path) if path.exists() else ({}, [])
+            if problems and path.exists() and not data.get("entries"):
+                path = path.with_name(path.stem + ".recovered.yaml")
+                data, _ = _read(path) if path.exists() else ({}, [])
+            current = {e.get("key"): e for e in data.get("entries", [])
+                       if isinstance(e, dict)}
+            order = list(current)
+            for e in entries:
+                if e["key"] in current:
+                    merged = {**current[e["key"]], **e}
+                    merged["found"] = current[e["key"]].get("found", e.get("found"))
+                    current[e["key"]] = merged
+                else:
+                    current[e["key"]] = e
+                    order.append(e["key"])
+            doc = {"version": VERSION, "nodeid": nodeid,
+                   "entries": [current[k] for k in order]}
+            _atomic_write(path, doc)
+        return problems
+
+
+def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
+              surrogate: float | None = None, full: str | None = None,
+              full_robustness: float | None = None, reason: str = "") -> dict[str, Any]:
+    now = _now()
+    entry = {
+        "key": entry_key(prop, config),
+        "property": prop,
+        "kind": kind,
+        "status": "failing",
+        "config": _plain(dict(config)),
+        "surrogate_robustness": _num(surrogate),
+        "full_verdict": full,
+        "full_robustness": _num(full_robustness),
+        "found": now,
+        "last_checked": now,
+    }
+    if reason:
+        entry["reason"] = reason
+    return entry
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+def _num(v: float | None) -> float | None:
+    return None if v is None else float(v)
+
+
+def _plain(value: Any) -> Any:
+    """YAML-safe plain values (numpy scalars become Python numbers)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    return value
+
+
+def _read(path: Path) -> tuple[dict[str, Any], list[str]]:
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return {}, [f"{path}: not a readable store file ({first}); left in place"]
+    if not isinstance(data, dict):
+        return {}, [f"{path}: not a store file (top level is {type(data).__name__}); "
+                    f"left in place"]
+    version = data.get("version")
+    if version != VERSION:
+        return {}, [f"{path}: store format version {version!r} is not supported by this "
+                    f"pytest-cpsprop (expects {VERSION}); left in place, not replayed"]
+    if not isinstance(data.get("entries", []), list):
+        return {}, [f"{path}: 'entries' is not a list; left in place"]
+    return data, []
+
+
+def _entry_problem(entry: Any) -> str:
+    if not isinstance(entry, dict):
+        return "not a mapping"
+    for key, kind in (("key", str), ("property", str), ("config", dict)):
+        if not isinstance(entry.get(key), kind):
+            return f"{key!r} missing or not a {kind.__name__}"
+    return ""
+
+
+def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
+    import yaml
+
+    text = "# pytest-cpsprop counterexample store: review and commit it.\n" + \
+        yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=100)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def _locked(lock_path: Path) -> Iterator[None]:
+    """An exclusive advisory lock across processes (no-op where unsupported)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: atomic replace still holds
+        yield
+        return
+    with open(lock_path, "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -1,0 +1,421 @@
+"""The system model: components on a signal bus, run by a multi-rate scheduler.
+
+A cyber-physical system is described once, as the real controller code and
+the plant, split into components that declare what they read, what they write
+and which configuration parameters they use. That declaration is what makes
+property-guided reduction possible: the slice (see ``slicing.py``) is computed
+from it, and the same component objects run in the surrogate and in the full
+model, so a controller patch is tested as written.
+
+This module imports only the standard library at load time; numpy is imported
+when a trace is built, so describing a System in a conftest stays cheap.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+
+from .errors import SimulationError, SimulationTimeout, SystemDefinitionError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
+    from .slicing import Slice
+    from .space import Space
+
+FULL = "full"
+SURROGATE = "surrogate"
+
+
+class Component:
+    """One piece of the system: a controller, an estimator, a plant.
+
+    Subclasses set the class attributes and implement :meth:`step` (and
+    usually :meth:`reset`):
+
+    ``reads`` / ``writes``
+        Names of the bus signals the component reads and writes. The slice is
+        computed from these, so they must be complete.
+    ``params``
+        Configuration parameters the component uses (names in the Space).
+    ``rate``
+        Step rate in Hz. Every rate in a system divides the fastest one.
+    ``state``
+        Names of the component's internal state variables; only used to report
+        the state dimension of a slice.
+    ``feedthrough``
+        True when the outputs of a step depend on the inputs of the same step
+        (a controller). A plant integrates its inputs and writes its new state,
+        which readers see on their next step: set ``feedthrough = False``; that
+        is what breaks a control loop's cycle.
+    """
+
+    name: str = ""
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+    params: tuple[str, ...] = ()
+    rate: float = 48.0
+    state: tuple[str, ...] = ()
+    feedthrough: bool = True
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float] | None:
+        """Prepare a run for ``config``; return initial values of ``writes``."""
+        return None
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
+        """Advance one step of ``1 / rate`` seconds at time ``t``.
+
+        Read inputs from ``bus``; return a mapping of (some of) ``writes``.
+        """
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release resources held by the component (a physics client, files)."""
+
+    # -- helpers the scheduler relies on ---------------------------------
+    @property
+    def label(self) -> str:
+        return self.name or type(self).__name__
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.label!r}>"
+
+
+@dataclass
+class Trace:
+    """Sampled signals of one run, at a fixed period, plus the run's facts."""
+
+    period: float
+    signals: dict[str, "np.ndarray"]
+    config: dict[str, Any]
+    fidelity: str
+    components: tuple[str, ...]
+    seconds: float = 0.0
+
+    @property
+    def times(self) -> "np.ndarray":
+        import numpy as np
+
+        n = len(next(iter(self.signals.values()))) if self.signals else 0
+        return np.arange(n) * self.period
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+
+@dataclass
+class System:
+    """A set of components, a configuration space and a mission length.
+
+    ``stand_ins`` maps the name of a full-fidelity component to a reduced
+    stand-in (reduced-order physics, a reduced mode machine) that writes the
+    same signals the property needs while reading fewer. The surrogate of a
+    property runs the slice, taking stand-ins where they suffice; the full
+    model runs every component at full fidelity.
+
+    ``duration`` is the mission length in seconds: the interval on which a
+    property is judged. Simulations run past it by the property's future
+    horizon so that no verdict is an artifact of the trace ending.
+
+    ``sample_rate`` is the rate (Hz) at which signals are recorded for the
+    property; it defaults to the slowest component rate.
+
+    ``full_timeout`` overrides ``cps_full_timeout`` for this system.
+    """
+
+    components: Sequence[Component]
+    space: "Space"
+    duration: float
+    stand_ins: Mapping[str, Component] = field(default_factory=dict)
+    sample_rate: float | None = None
+    name: str = "system"
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        from .space import Space
+
+        self.components = tuple(self.components)
+        self.stand_ins = dict(self.stand_ins)
+        if not isinstance(self.space, Space):
+            self.space = Space.from_dict(self.space)
+        _check_components(self.components, self.stand_ins, self.space)
+        if not (isinstance(self.duration, (int, float)) and self.duration > 0
+                and math.isfinite(self.duration)):
+            raise SystemDefinitionError(
+                f"System {self.name!r}: duration must be a positive number of seconds, "
+                f"got {self.duration!r}")
+        rates = [c.rate for c in self.components]
+        if self.sample_rate is None:
+            self.sample_rate = float(min(rates))
+        _check_rates(self.name, [*self.components, *self.stand_ins.values()],
+                     self.sample_rate)
+
+    # -- structure ----------------------------------------------------------
+    @property
+    def signals(self) -> tuple[str, ...]:
+        """Every signal some full-fidelity component writes, sorted."""
+        return tuple(sorted({s for c in self.components for s in c.writes}))
+
+    @property
+    def period(self) -> float:
+        return 1.0 / float(self.sample_rate)
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.label == name:
+                return c
+        raise KeyError(name)
+
+    def slice(self, spec: Any) -> "Slice":
+        """The property slice for ``spec`` (an STL string or a parsed Property)."""
+        from .slicing import compute_slice
+
+        return compute_slice(self, spec)
+
+    # -- running ------------------------------------------------------------
+    def simulate(self, config: Mapping[str, Any], *, fidelity: str = FULL,
+                 spec: Any = None, seconds: float | None = None,
+                 timeout: float | None = None) -> Trace:
+        """Run the system once and return the recorded trace.
+
+        ``fidelity`` is ``"full"`` (every component, full fidelity) or
+        ``"surrogate"`` (the slice of ``spec``). ``seconds`` defaults to the
+        mission duration plus the property's future horizon. ``config`` is
+        completed with the space's defaults and checked against the space.
+        """
+        from .slicing import compute_slice
+
+        full_config = self.space.complete(config)
+        if fidelity == SURROGATE:
+            if spec is None:
+                raise ValueError("a surrogate run needs the property it is reduced for")
+            components = compute_slice(self, spec).components
+        elif fidelity == FULL:
+            components = self.components
+        else:
+            raise ValueError(f"fidelity must be 'full' or 'surrogate', got {fidelity!r}")
+        if seconds is None:
+            seconds = self.duration
+            if spec is not None:
+                seconds = _run_length(self, spec)
+        return run(components, full_config, seconds=seconds,
+                   sample_rate=float(self.sample_rate), fidelity=fidelity,
+                   timeout=timeout)
+
+
+def _run_length(system: System, spec: Any) -> float:
+    from .stl import as_property
+
+    prop = as_property(spec)
+    return prop.bounded(system.duration).horizon() + system.period
+
+
+# -- checks on the description ---------------------------------------------
+
+def _check_components(components: Sequence[Component],
+                      stand_ins: Mapping[str, Component], space: "Space") -> None:
+    if not components:
+        raise SystemDefinitionError("a System needs at least one component")
+    seen: dict[str, Component] = {}
+    writers: dict[str, str] = {}
+    for c in components:
+        if not isinstance(c, Component):
+            raise SystemDefinitionError(
+                f"components must be pytest_cpsprop.Component instances, got {c!r}")
+        _check_declaration(c)
+        if c.label in seen:
+            raise SystemDefinitionError(f"two components are named {c.label!r}")
+        seen[c.label] = c
+        for s in c.writes:
+            if s in writers:
+                raise SystemDefinitionError(
+                    f"signal {s!r} is written by both {writers[s]!r} and {c.label!r}")
+            writers[s] = c.label
+    for name, stand_in in stand_ins.items():
+        if name not in seen:
+            raise SystemDefinitionError(
+                f"stand-in given for {name!r}, but no component has that name "
+                f"(components: {', '.join(sorted(seen))})")
+        if not isinstance(stand_in, Component):
+            raise SystemDefinitionError(
+                f"the stand-in for {name!r} must be a Component, got {stand_in!r}")
+        _check_declaration(stand_in)
+        extra = set(stand_in.writes) - set(seen[name].writes)
+        if extra:
+            raise SystemDefinitionError(
+                f"stand-in {stand_in.label!r} for {name!r} writes {sorted(extra)}, "
+                f"which {name!r} does not write; a stand-in writes a subset of "
+                f"what it replaces")
+    for c in [*components, *stand_ins.values()]:
+        unwritten = [s for s in c.reads if s not in writers]
+        if unwritten:
+            raise SystemDefinitionError(
+                f"component {c.label!r} reads {unwritten}, which no component writes "
+                f"(signals written: {', '.join(sorted(writers))})")
+    known = set(space.names)
+    for c in [*components, *stand_ins.values()]:
+        missing = [p for p in c.params if p not in known]
+        if missing:
+            raise SystemDefinitionError(
+                f"component {c.label!r} uses parameters {missing} that the "
+                f"configuration space does not declare (space: {', '.join(space.names)})")
+
+
+def _check_declaration(c: Component) -> None:
+    for attr in ("reads", "writes", "params", "state"):
+        value = getattr(c, attr)
+        if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+            raise SystemDefinitionError(
+                f"component {c.label!r}: {attr} must be a tuple of names, got {value!r}")
+    if not c.writes:
+        raise SystemDefinitionError(f"component {c.label!r} writes no signal")
+    rate = c.rate
+    if not (isinstance(rate, (int, float)) and rate > 0 and math.isfinite(rate)):
+        raise SystemDefinitionError(
+            f"component {c.label!r}: rate must be a positive number of Hz, got {rate!r}")
+
+
+def _check_rates(name: str, components: Iterable[Component], sample_rate: float) -> None:
+    rates = [float(c.rate) for c in components] + [float(sample_rate)]
+    base = max(rates)
+    for c in components:
+        if not _divides(c.rate, base):
+            raise SystemDefinitionError(
+                f"System {name!r}: component {c.label!r} runs at {c.rate} Hz, which "
+                f"does not divide the fastest rate {base} Hz; the scheduler needs "
+                f"every rate to divide the fastest one")
+    if not _divides(sample_rate, base):
+        raise SystemDefinitionError(
+            f"System {name!r}: sample_rate {sample_rate} Hz does not divide the "
+            f"fastest component rate {base} Hz")
+
+
+def _divides(rate: float, base: float) -> bool:
+    ratio = base / float(rate)
+    return abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1
+
+
+# -- the scheduler -----------------------------------------------------------
+
+def execution_order(components: Sequence[Component]) -> list[Component]:
+    """Order components so that each runs after the feedthrough writers it reads.
+
+    Edges out of a non-feedthrough component (a plant) are dropped: its readers
+    see the value of its previous step, which is how a closed loop is causal.
+    A cycle that remains is an algebraic loop and cannot be scheduled.
+    """
+    writer = {s: c for c in components for s in c.writes}
+    deps: dict[Component, set[Component]] = {c: set() for c in components}
+    for c in components:
+        for s in c.reads:
+            w = writer.get(s)
+            if w is not None and w is not c and w.feedthrough:
+                deps[c].add(w)
+    order: list[Component] = []
+    done: set[Component] = set()
+    visiting: list[Component] = []
+
+    def visit(c: Component) -> None:
+        if c in done:
+            return
+        if c in visiting:
+            loop = visiting[visiting.index(c):] + [c]
+            raise SystemDefinitionError(
+                "algebraic loop (a cycle with no delay) through components "
+                + " -> ".join(x.label for x in loop)
+                + "; mark the component that integrates its inputs with feedthrough = False")
+        visiting.append(c)
+        for d in sorted(deps[c], key=lambda x: x.label):
+            visit(d)
+        visiting.pop()
+        done.add(c)
+        order.append(c)
+
+    for c in components:
+        visit(c)
+    return order
+
+
+def run(components: Sequence[Component], config: Mapping[str, Any], *,
+        seconds: float, sample_rate: float, fidelity: str,
+        timeout: float | None = None) -> Trace:
+    """Run ``components`` for ``seconds`` and record every signal they write.
+
+    The base tick is the fastest component rate; a component at a slower rate
+    steps every ``base / rate`` ticks and holds its outputs in between. Signals
+    are recorded every ``base / sample_rate`` ticks, after the tick's steps.
+    """
+    import numpy as np
+
+    ordered = execution_order(components)
+    base = max([float(c.rate) for c in ordered] + [float(sample_rate)])
+    strides = [int(round(base / c.rate)) for c in ordered]
+    record_stride = int(round(base / sample_rate))
+    n_ticks = int(math.ceil(seconds * base - 1e-9))
+    n_samples = n_ticks // record_stride + 1
+    names = sorted({s for c in ordered for s in c.writes})
+    columns = {s: np.empty(n_samples) for s in names}
+    bus: dict[str, float] = {s: 0.0 for s in names}
+    for c in ordered:
+        for s in c.reads:
+            bus.setdefault(s, 0.0)
+    started = _time.perf_counter()
+    current: Component | None = None
+    t = 0.0
+    try:
+        for c in ordered:
+            current = c
+            bus.update(_checked(c, c.reset(dict(config)), t))
+        _record(columns, bus, 0)
+        plan = list(zip(ordered, strides))
+        check_every = max(1, int(base))  # look at the wall clock once a simulated second
+        for tick in range(n_ticks):
+            t = tick / base
+            for c, stride in plan:
+                if tick % stride == 0:
+                    current = c
+                    out = c.step(t, bus)
+                    if out:
+                        bus.update(out)
+            if (tick + 1) % record_stride == 0:
+                _record(columns, bus, (tick + 1) // record_stride)
+            if timeout is not None and tick % check_every == 0 \
+                    and _time.perf_counter() - started > timeout:
+                raise SimulationTimeout(
+                    f"{fidelity} run exceeded {timeout:g} s of wall time at "
+                    f"t={t:.3f} s of {seconds:g} s simulated", time=t, config=dict(config))
+    except (SimulationError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        name = current.label if current is not None else "?"
+        raise SimulationError(
+            f"component {name!r} raised {type(exc).__name__}: {exc} at t={t:.4f} s "
+            f"({fidelity} run)", component=name, time=t, config=dict(config)) from exc
+    finally:
+        for c in ordered:
+            try:
+                c.close()
+            except Exception:  # a failing cleanup must not hide the run's own error
+                pass
+    return Trace(period=1.0 / sample_rate, signals=columns, config=dict(config),
+                 fidelity=fidelity, components=tuple(c.label for c in ordered),
+                 seconds=_time.perf_counter() - started)
+
+
+def _checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[str, float]:
+    if not out:
+        return {}
+    extra = set(out) - set(c.writes)
+    if extra:
+        raise SimulationError(
+            f"component {c.label!r} returned {sorted(extra)}, which it does not declare "
+            f"in writes {list(c.writes)}", component=c.label, time=t)
+    return out
+
+
+def _record(columns: dict[str, "np.ndarray"], bus: Mapping[str, float], i: int) -> None:
+    for s, col in columns.items():
+        col[i] = bus[s]

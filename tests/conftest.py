@@ -1,0 +1,58 @@
+"""Shared fixtures of the plugin's own test suite.
+
+Most tests run pytest inside pytest (``pytester``) against a small project
+made of the toy tank system in ``toy_plant.py`` plus a test file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+# pytester's in-process runs drop the modules first imported inside them; numpy
+# refuses to be imported twice in one process, so the heavy dependencies are
+# imported here, once, for the whole suite. (Import hygiene of the plugin
+# itself is tested in subprocesses.)
+import warnings  # noqa: E402
+
+import hypothesis  # noqa: F401,E402
+import numpy  # noqa: F401,E402
+import yaml  # noqa: F401,E402
+
+with warnings.catch_warnings():  # antlr4's runtime imports the deprecated typing.io
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import rtamt  # noqa: F401
+
+HERE = Path(__file__).parent
+TOY = (HERE / "toy_plant.py").read_text(encoding="utf-8")
+
+TOY_CONFTEST = '''
+import pytest
+from toy_plant import tank_system, ReducedTank, WrongTank
+
+@pytest.fixture
+def tank():
+    return tank_system(patched=False)
+
+@pytest.fixture
+def patched_tank():
+    return tank_system(patched=True)
+
+@pytest.fixture
+def wrong_tank():
+    return tank_system(patched=False, stand_in=WrongTank)
+
+@pytest.fixture
+def bare_tank():
+    return tank_system(patched=False, stand_in=None)
+'''
+
+
+@pytest.fixture
+def toy(pytester: pytest.Pytester) -> pytest.Pytester:
+    """A pytester project with the toy tank system and its fixtures."""
+    pytester.makepyfile(toy_plant=TOY)
+    pytester.makeconftest(TOY_CONFTEST)
+    pytester.syspathinsert()
+    return pytester
