@@ -131,7 +131,7 @@ class Checker:
         for entry in loaded.entries:
             previous = entry.get("status", "failing")
             try:
-                config = self.system.space.complete(entry["config"])
+                config = self.system.space.adapt(entry["config"])
             except SpaceError as exc:
                 self.result.replays.append(R.Replay(entry["key"], entry["config"],
                                                     "unfit", None, previous))

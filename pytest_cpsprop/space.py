@@ -241,6 +241,30 @@ class Space:
         self.check(full)
         return full
 
+    def fixed(self) -> dict[str, Any]:
+        """Parameters that can take one value only (a one-option choice, low == high).
+
+        Such a parameter describes how the system is built (which controller
+        version, which airframe), not the scenario.
+        """
+        out = {}
+        for p in self.params:
+            if isinstance(p, Choice) and len(p.options) == 1:
+                out[p.name] = p.options[0]
+            elif isinstance(p, (Float, Int)) and p.low == p.high:
+                out[p.name] = p.low
+        return out
+
+    def adapt(self, config: Mapping[str, Any]) -> dict[str, Any]:
+        """A stored configuration, replayed against this (possibly newer) space.
+
+        Fixed parameters take the space's value, since they describe the system
+        under test rather than the scenario; parameters the space no longer
+        declares are dropped; the rest must still fit.
+        """
+        kept = {k: v for k, v in config.items() if k in set(self.names)}
+        return self.complete({**kept, **self.fixed()})
+
     def check(self, config: Mapping[str, Any]) -> None:
         for p in self.params:
             if not p.contains(config[p.name]):

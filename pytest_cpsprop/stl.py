@@ -888,7 +888,7 @@ def _py_max(a, b):
 def _compare_fns():
     import numpy as np
     return {
-        "<": lambda a, b: b - a,
+        "<": lambda a, b: a - b,
         "<=": lambda a, b: b - a,
         ">": lambda a, b: a - b,
         ">=": lambda a, b: a - b,

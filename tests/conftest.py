@@ -44,6 +44,10 @@ def wrong_tank():
     return tank_system(patched=False, stand_in=WrongTank)
 
 @pytest.fixture
+def wrong_patched_tank():
+    return tank_system(patched=True, stand_in=WrongTank)
+
+@pytest.fixture
 def bare_tank():
     return tank_system(patched=False, stand_in=None)
 '''

@@ -78,19 +78,19 @@ BINARY = ["and", "or", "implies", "iff", "xor", "until", "since"]
 
 
 @st.composite
-def formula(draw, period: Fraction, step: int, depth: int) -> str:
-    if depth == 0 or draw(st.integers(0, 4)) == 0:
+def formula(draw, period: Fraction, step: int, depth: int, top: bool = True) -> str:
+    if depth == 0 or (not top and draw(st.integers(0, 4)) == 0):
         return draw(atom())
     if draw(st.booleans()):
         op = draw(st.sampled_from(UNARY))
-        arg = draw(formula(period, step, depth - 1))
+        arg = draw(formula(period, step, depth - 1, False))
         if op in ("not", "prev"):
             return f"{op}({arg})"
         bounds = draw(interval(period, step)) if draw(st.booleans()) else ""
         return f"{op}{bounds}({arg})"
     op = draw(st.sampled_from(BINARY))
-    left = draw(formula(period, step, depth - 1))
-    right = draw(formula(period, step, depth - 1))
+    left = draw(formula(period, step, depth - 1, False))
+    right = draw(formula(period, step, depth - 1, False))
     bounds = ""
     if op in ("until", "since") and draw(st.booleans()):
         bounds = draw(interval(period, step))
@@ -111,7 +111,10 @@ def signal(draw, n: int) -> list[float]:
 def case(draw, max_len: int = 30):
     period, step = draw(st.sampled_from(PERIODS))
     text = draw(formula(period, step, depth=4))
-    n = draw(st.one_of(st.just(1), st.integers(1, max_len)))
+    # Hypothesis favours small integers; mirror half of the draws so long
+    # traces (windows cut by the end) are as common as short ones (and 1).
+    k = draw(st.integers(0, max_len - 1))
+    n = max_len - k if draw(st.booleans()) else k + 1
     trace = {name: draw(signal(n)) for name in SIGNALS}
     return text, period, trace
 

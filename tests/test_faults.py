@@ -1,0 +1,121 @@
+"""Faults in a user's system: errors with the component, time and config; nothing lost."""
+
+import yaml
+
+FAULTS = """
+import math
+import pytest
+from toy_plant import Controller, ReducedTank, tank_system
+
+class CrashingController(Controller):
+    def step(self, t, bus):
+        if self.setpoint > 6.0 and t > 2.0:
+            raise ZeroDivisionError("gain schedule divided by zero")
+        return super().step(t, bus)
+
+class NanTank(ReducedTank):
+    def step(self, t, bus):
+        out = super().step(t, bus)
+        if t > 3.0 and self.level > 4.0:
+            return {"level": math.nan}
+        return out
+
+@pytest.fixture
+def crashing():
+    s = tank_system(patched=True)
+    s.components = (s.components[0], CrashingController(), s.components[2])
+    return s
+
+@pytest.fixture
+def nan_tank():
+    return tank_system(patched=True, stand_in=NanTank)
+
+@pytest.fixture
+def not_a_system():
+    return {"components": []}
+
+@pytest.mark.stl("always(level < 10.0)", system="crashing", max_examples=200)
+def test_component_raises():
+    pass
+
+@pytest.mark.stl("always(level < 10.0)", system="nan_tank", max_examples=200)
+def test_nan_signal():
+    pass
+
+@pytest.mark.stl("always(level < 10.0)", system="no_such_fixture")
+def test_missing_fixture():
+    pass
+
+@pytest.mark.stl("always(level < 10.0)", system="not_a_system")
+def test_wrong_fixture():
+    pass
+
+@pytest.mark.stl("always(lvl < 10.0)", system="tank")
+def test_unknown_signal():
+    pass
+"""
+
+
+def test_each_fault_is_an_error_with_a_clear_message(toy):
+    toy.makepyfile(FAULTS)
+    result = toy.runpytest("-p", "no:cacheprovider")
+    result.assert_outcomes(errors=5)
+    out = result.stdout.str()
+    assert "Traceback" not in out
+    # A component that raises: the component, the time, and the config.
+    result.stdout.fnmatch_lines([
+        "*ERROR at setup of test_component_raises*",
+        "*component 'controller' raised ZeroDivisionError: gain schedule divided by zero "
+        "at t=*surrogate run*",
+        "*configuration (kept in the store as a crash entry):*",
+        "*setpoint: *",
+    ])
+    # NaN in a property signal: the signal, the time, the config; never a verdict.
+    result.stdout.fnmatch_lines(["*signal 'level' is nan at t=*surrogate run*config*"])
+    result.stdout.fnmatch_lines([
+        "*system='no_such_fixture' names no fixture visible to*test_missing_fixture*"])
+    result.stdout.fnmatch_lines([
+        "*fixture 'not_a_system' returned dict*not a pytest_cpsprop.System*"])
+    result.stdout.fnmatch_lines(["*reads 'lvl', which no component writes*",
+                                 "*signals available: alarm, inflow, level*"])
+
+
+def test_crash_configuration_is_kept_in_the_store(toy):
+    toy.makepyfile(FAULTS)
+    toy.runpytest("-k", "component_raises")
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    [entry] = yaml.safe_load(path.read_text())["entries"]
+    assert entry["kind"] == "crash"
+    assert entry["config"]["setpoint"] > 6.0
+    assert "ZeroDivisionError" in entry["reason"]
+
+
+def test_keyboard_interrupt_keeps_the_best_configuration_so_far(toy):
+    toy.makepyfile("""
+        import pytest
+        from toy_plant import Controller, tank_system
+
+        class Impatient(Controller):
+            runs = 0
+            def reset(self, config):
+                Impatient.runs += 1
+                if Impatient.runs > 20:
+                    raise KeyboardInterrupt
+                return super().reset(config)
+
+        @pytest.fixture
+        def impatient():
+            s = tank_system(patched=True)
+            s.components = (s.components[0], Impatient(), s.components[2])
+            return s
+
+        @pytest.mark.stl("always(level < 10.0)", system="impatient", max_examples=500)
+        def test_interrupted():
+            pass
+    """)
+    result = toy.runpytest_subprocess()  # a real Ctrl-C must not reach the outer run
+    assert result.ret == 2  # interrupted
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    [entry] = yaml.safe_load(path.read_text())["entries"]
+    assert entry["kind"] == "interrupted"
+    assert entry["surrogate_robustness"] is not None

@@ -1,0 +1,115 @@
+"""Search on the surrogate: a planted bug is found and shrunk; seeds reproduce."""
+
+import json
+
+FLAWED = """
+import pytest
+@pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=300)
+def test_flawed():
+    pass
+"""
+
+PATCHED = """
+import pytest
+@pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=150)
+def test_patched(cps_result):
+    assert cps_result.examples == 150
+    assert cps_result.surrogate.verdict == "satisfied"
+    assert cps_result.surrogate.robustness > 0
+"""
+
+
+def run_json(toy, *args):
+    result = toy.runpytest("--cps-report=report.json", *args)
+    doc = json.loads((toy.path / "report.json").read_text())
+    return result, {t["nodeid"].split("::")[-1]: t for t in doc["tests"]}
+
+
+def test_planted_bug_is_found_and_shrunk_into_the_bug_region(toy):
+    toy.makepyfile(FLAWED)
+    result, tests = run_json(toy)
+    result.assert_outcomes(failed=1)
+    t = tests["test_flawed"]
+    assert t["surrogate"]["verdict"] == "violated"
+    cex = t["counterexample"]
+    # The bug needs a setpoint above 8 (the faulty branch) and a level that
+    # settles above the rim: the shrunk example must sit in that region.
+    assert cex["setpoint"] > 8.0
+    assert cex["patched"] is False
+    # Parameters the slice drops are held at their defaults, not searched.
+    assert cex["alarm_level"] == 9.0
+    # Shrinking moves towards simple values: Hypothesis prefers small integers.
+    assert cex["level0"] == 0.0
+    assert t["surrogate"]["robustness"] < 0
+
+
+def test_patched_controller_passes_with_the_number_of_examples(toy):
+    toy.makepyfile(PATCHED)
+    toy.runpytest().assert_outcomes(passed=1)
+
+
+def test_same_seed_same_search_other_seed_other_search(toy):
+    toy.makepyfile(FLAWED)
+    _, a = run_json(toy, "--cps-seed=7", "-p", "no:cacheprovider")
+    (toy.path / ".cpsprop").rename(toy.path / "store-a")  # no replay in the next run
+    _, b = run_json(toy, "--cps-seed=7")
+    (toy.path / ".cpsprop").rename(toy.path / "store-b")
+    assert a["test_flawed"]["counterexample"] == b["test_flawed"]["counterexample"]
+    assert a["test_flawed"]["examples"] == b["test_flawed"]["examples"]
+    _, c = run_json(toy, "--cps-seed=8")
+    assert c["test_flawed"]["seed"] != a["test_flawed"]["seed"]
+
+
+def test_seed_is_in_the_report_header(toy):
+    toy.makepyfile(PATCHED)
+    result = toy.runpytest("--cps-seed=1234")
+    result.stdout.fnmatch_lines(["cpsprop: pytest-cpsprop *, seed 1234, profile default, "
+                                 "stl backend auto"])
+
+
+def test_cli_max_examples_overrides_the_marker(toy):
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=500)
+        def test_patched(cps_result):
+            assert cps_result.examples == 12
+    """)
+    toy.runpytest("--cps-max-examples=12").assert_outcomes(passed=1)
+
+
+def test_cps_full_multiplies_the_budget(toy):
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=10,
+                         conformance=0)
+        def test_patched(cps_result):
+            assert cps_result.examples == 30
+            assert cps_result.profile == "full"
+    """)
+    toy.runpytest("--cps-full", "--cps-full-factor=3").assert_outcomes(passed=1)
+
+
+def test_parameters_are_usable_as_constants_in_the_property(toy):
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < alarm_level + 1.0)", system="tank", max_examples=300)
+        def test_alarm_margin():
+            pass
+    """)
+    result, tests = run_json(toy)
+    result.assert_outcomes(failed=1)
+    cex = tests["test_alarm_margin"]["counterexample"]
+    # alarm_level now matters, so the search moved it: low alarm levels fail first.
+    assert cex["alarm_level"] < 9.0
+
+
+def test_extra_assertions_in_the_test_body_still_count(toy):
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=5)
+        def test_patched(cps_result):
+            assert cps_result.examples >= 100
+    """)
+    result = toy.runpytest()
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*assert 5 >= 100*"])
