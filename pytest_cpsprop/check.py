@@ -47,8 +47,7 @@ class Checker:
     """Runs the pipeline for one test; every simulation goes through here."""
 
     def __init__(self, *, nodeid: str, spec: Any, system: Any, settings: Any,
-                 store: S.Store, progress: Callable[[int, float], None] | None = None,
-                 artifacts: Any = None) -> None:
+                 store: S.Store, progress: Callable[[int, float], None] | None = None) -> None:
         from .oracle import Oracle
         from .stl import as_property
 
@@ -58,7 +57,6 @@ class Checker:
         self.settings = settings
         self.store = store
         self.progress = progress
-        self.artifacts = artifacts
         self.property = as_property(spec.property)
         self.slice = system.slice(self.property)
         self.judged = self.property.bounded(system.duration)

@@ -48,8 +48,6 @@ OPTIONS = (
            "(full verdict 'skipped')", "bool", False),
     Option("cps-report", "write a JSON report of every stl test to PATH", "path", None,
            "PATH"),
-    Option("cps-artifacts", "write traces (CSV, NPZ), configurations (YAML) and plots "
-           "of every counterexample under DIR", "path", None, "DIR"),
     Option("cps-store", "directory of the counterexample store, relative to the rootdir",
            "path", ".cpsprop/store", "DIR"),
     Option("cps-stl-backend", "STL evaluator: auto (numpy where supported, else rtamt), "
@@ -60,9 +58,6 @@ OPTIONS = (
            "(boundary-biased and random)", "int", 20, "N", minimum=0),
     Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
            minimum=1),
-    Option("cps-campaign", "campaign mode: run N surrogate examples per stl test, "
-           "collect every distinct violation, and write the table and margin figure",
-           "int", None, "N", minimum=1),
 )
 
 
@@ -89,13 +84,11 @@ class Settings:
     seed: int
     no_escalate: bool
     report: Path | None
-    artifacts: Path | None
     store: Path
     stl_backend: str
     full_timeout: float
     conformance: int
     full_factor: int
-    campaign: int | None
 
     @property
     def profile(self) -> str:
@@ -105,7 +98,7 @@ class Settings:
 def resolve(config: pytest.Config) -> Settings:
     values = {opt.dest: _value(config, opt) for opt in OPTIONS}
     root = Path(config.rootpath)
-    for key in ("report", "artifacts", "store"):
+    for key in ("report", "store"):
         name = "cps_" + key
         if values[name] is not None:
             values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \

@@ -888,7 +888,7 @@ def _py_max(a, b):
 def _compare_fns():
     import numpy as np
     return {
-        "<": lambda a, b: a - b,
+        "<": lambda a, b: b - a,
         "<=": lambda a, b: b - a,
         ">": lambda a, b: a - b,
         ">=": lambda a, b: a - b,
@@ -1095,8 +1095,7 @@ def _until_window(left, right, width: int):
 
     within = _clamp_scan(q, np.maximum(p, q))
     rest_of_block = np.minimum.accumulate(p[:, ::-1], axis=1)[:, ::-1]
-    left_before = np.concatenate(
-        (np.full((p.shape[0], 1), np.inf), np.minimum.accumulate(p, axis=1)[:, :-1]), axis=1)
+    left_before = np.minimum.accumulate(p, axis=1)
     prefix_until = np.maximum.accumulate(np.minimum(q, left_before), axis=1)
     next_row = np.concatenate((prefix_until[1:], np.full((1, width), -np.inf)))
     out = np.maximum(within, np.minimum(rest_of_block, next_row))

@@ -9,13 +9,15 @@ an aerodynamic model compute each step:
   between the commanded and the actual rotor speed;
 * yaw torque ``KM w^2`` per rotor, the sign alternating with the spin;
 * linear drag ``-BODY_DRAG v_air`` on the body, with ``v_air`` the velocity
-  relative to a constant horizontal wind (``wind_speed``, ``wind_dir``);
+  relative to a constant horizontal wind (``wind_speed``, ``wind_dir``), and
+  rotational drag ``-BODY_ROT_DRAG omega``;
 * canopy drag ``-canopy * 0.5 rho Cd A |v_air| v_air`` while the parachute is
   out, so that under a full canopy the descent tends to the terminal velocity
   ``sqrt(2 m g / (rho Cd A))``.
 
-Body drag and canopy drag act at the vehicle's centre of mass, so they do not
-rotate it. On the ground with the rotors stopped (landed and disarmed, or
+Body drag acts at the vehicle's centre of mass; canopy drag acts at the
+riser attachment on top of the body, so the canopy rights the vehicle as it
+would hanging under it. On the ground with the rotors stopped (landed and disarmed, or
 touched down under the canopy) the body is put at rest and the physics is no
 longer stepped: a landed vehicle does not bounce or slide.
 
@@ -146,19 +148,25 @@ class Airframe(Component):
         zx, zy, zz = R[2], R[5], R[8]          # body z axis in the world frame
         # spin +1 (CCW) drags the body clockwise: yaw torque -spin * km w^2
         tau_z = (K.KM / kf) * (f1 - f2 + f3 - f4)
-        p.applyExternalTorque(body, -1, (tau_z * zx, tau_z * zy, tau_z * zz),
+        wx, wy, wz = self._omega
+        cr = K.BODY_ROT_DRAG
+        p.applyExternalTorque(body, -1, (tau_z * zx - cr * wx, tau_z * zy - cr * wy,
+                                         tau_z * zz - cr * wz),
                               p.WORLD_FRAME, physicsClientId=cid)
 
         vx, vy, vz = self._v
         ax_, ay_ = vx - self._wind[0], vy - self._wind[1]
+        px, py, pz = self._pos
         c = K.BODY_DRAG
+        force(body, -1, (-c * ax_, -c * ay_, -c * vz),
+              (px + K.COM_Z * zx, py + K.COM_Z * zy, pz + K.COM_Z * zz),
+              p.WORLD_FRAME, physicsClientId=cid)
         canopy = bus["canopy"]
         if canopy > 0.0:
-            c += canopy * K.CANOPY_K * math.sqrt(ax_ * ax_ + ay_ * ay_ + vz * vz)
-        px, py, pz = self._pos
-        com = (px + K.COM_Z * zx, py + K.COM_Z * zy, pz + K.COM_Z * zz)
-        force(body, -1, (-c * ax_, -c * ay_, -c * vz), com, p.WORLD_FRAME,
-              physicsClientId=cid)
+            c = canopy * K.CANOPY_K * math.sqrt(ax_ * ax_ + ay_ * ay_ + vz * vz)
+            force(body, -1, (-c * ax_, -c * ay_, -c * vz),
+                  (px + K.RISER_Z * zx, py + K.RISER_Z * zy, pz + K.RISER_Z * zz),
+                  p.WORLD_FRAME, physicsClientId=cid)
 
         p.stepSimulation(physicsClientId=cid)
         self._read_state()

@@ -110,12 +110,18 @@ MOTOR_TAU = 0.03          # s
 #: An estimate of the linear-equivalent of frame drag plus rotor (blade
 #: flapping / induced) drag around 5 m/s for this class of vehicle.
 BODY_DRAG = 0.3
+#: Rotational drag, N m per rad/s of body rate (frame and propellers), an
+#: estimate; it lets a tumble die out in about a second once the motors stop.
+BODY_ROT_DRAG = 0.02
 
 # -- parachute ---------------------------------------------------------------------
 CANOPY_CD = 0.8           # flat circular canopy, Cd about 0.8-0.85
 CANOPY_DIAMETER = 1.2     # m
 CANOPY_AREA = math.pi * (CANOPY_DIAMETER / 2) ** 2
 CANOPY_OPEN_TIME = 1.0    # s from release to a fully open canopy
+#: riser attachment on top of the body, above the base-link origin: the
+#: canopy pulls there, which rights the vehicle under the canopy
+RISER_Z = BODY_SIZE[2] / 2
 #: quadratic drag coefficient of the open canopy: F = CANOPY_K |v| v
 CANOPY_K = 0.5 * RHO * CANOPY_CD * CANOPY_AREA
 #: v = sqrt(2 m g / (rho Cd A)): canopy alone, body drag neglected

@@ -1,0 +1,251 @@
+"""Plain tests of the example quadrotor (example_project/drone).
+
+They check the vehicle itself, not the plugin: the airframe description is
+consistent with its geometry, the flight stack flies a mission, the flawed
+emergency controller withholds the parachute where the patched one releases
+it, and the reduced stand-ins track the full model on the signals the
+parachute property reads. Runs are kept short: the suite runs on a 2-core CI.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
+
+from drone import constants as K  # noqa: E402
+from drone.airframe import URDF_PATH, Airframe  # noqa: E402
+from drone.battery import BatteryMonitor, electrical_power, pack_energy  # noqa: E402
+from drone.emergency import BLOCKED, RELEASED, EmergencyController  # noqa: E402
+from drone.flight import patrol_waypoints  # noqa: E402
+from drone.model import build_system, full_components, ground_config  # noqa: E402
+from drone.parachute import ParachuteRelease  # noqa: E402
+from drone.reduced import ReducedModes, VerticalFlight, closed_loop_poles  # noqa: E402
+from pytest_cpsprop.system import run  # noqa: E402
+
+RATE = 48.0
+
+FULL_NAMES = ("airframe", "mission", "position_ctrl", "attitude_ctrl", "mixer",
+              "battery", "emergency", "parachute", "telemetry")
+
+#: the paper's scenario: 20 m cruise, deployment band 60-80 m
+PAPER_BAND = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
+                  battery_critical=0.07, battery0=0.075, waypoint_dist=50.0)
+
+
+def simulate(components, config, seconds):
+    return run(components, config, seconds=seconds, sample_rate=RATE, fidelity="full")
+
+
+def reduced_components():
+    return [VerticalFlight(), ReducedModes(), BatteryMonitor(), EmergencyController(),
+            ParachuteRelease()]
+
+
+@pytest.fixture(scope="module")
+def system():
+    return build_system()
+
+
+# -- the description --------------------------------------------------------------
+
+def _vec(text):
+    return tuple(float(v) for v in text.split())
+
+
+def test_urdf_mass_and_inertia_follow_the_geometry():
+    robot = ET.parse(URDF_PATH).getroot()
+    links = {link.get("name"): link for link in robot.findall("link")}
+
+    def inertial(name):
+        node = links[name].find("inertial")
+        i = node.find("inertia").attrib
+        return (float(node.find("mass").get("value")),
+                (float(i["ixx"]), float(i["iyy"]), float(i["izz"])))
+
+    mass, inertia = inertial("base_link")
+    assert mass == pytest.approx(K.BODY_MASS + 2 * K.ARM_BAR_MASS)
+    assert inertia == pytest.approx(K.base_link_inertia(), rel=1e-6)
+    joints = {j.find("child").get("link"): j for j in robot.findall("joint")}
+    for i, position in enumerate(K.ROTOR_POSITIONS, start=1):
+        mass, inertia = inertial(f"rotor{i}")
+        assert mass == pytest.approx(K.ROTOR_MASS)
+        assert inertia == pytest.approx(K.rotor_link_inertia(), rel=1e-6)
+        origin = _vec(joints[f"rotor{i}"].find("origin").get("xyz"))
+        assert origin == pytest.approx(position, abs=1e-6)
+    box = _vec(links["base_link"].find("collision/geometry/box").get("size"))
+    assert box == pytest.approx(K.BODY_SIZE)
+
+
+def test_pybullet_sees_the_vehicle_mass():
+    airframe = Airframe()
+    try:
+        airframe.reset({"cruise_alt": 10.0, "start_airborne": True, "wind_speed": 0.0,
+                        "wind_dir": 0.0})
+        assert airframe.mass == pytest.approx(K.MASS)
+    finally:
+        airframe.close()
+
+
+def test_rotor_and_canopy_numbers_are_in_the_realistic_range():
+    assert K.MASS == pytest.approx(1.5)
+    assert 1.6 <= K.W_MAX / K.HOVER_W <= 2.0
+    assert 4 * K.KF * K.HOVER_W ** 2 == pytest.approx(K.MASS * K.GRAVITY)
+    # a 10-inch propeller hovers a 1.5 kg quadrotor at roughly 4000-6000 rpm
+    assert 4000 < K.HOVER_W * 60 / (2 * math.pi) < 6000
+    assert K.TERMINAL_VELOCITY == pytest.approx(
+        math.sqrt(2 * K.MASS * K.GRAVITY / (K.RHO * K.CANOPY_CD * K.CANOPY_AREA)))
+    assert 4.0 < K.TERMINAL_VELOCITY < 6.0
+    # hover power: momentum theory / figure of merit + avionics, 100-200 W
+    assert 100 < electrical_power(K.MASS * K.GRAVITY) < 200
+
+
+def test_system_components_signals_and_stand_ins(system):
+    assert tuple(c.label for c in system.components) == FULL_NAMES
+    assert system.component("airframe").rate == 240.0
+    assert all(240.0 / c.rate == int(240.0 / c.rate) for c in system.components)
+    assert set(system.stand_ins) == {"airframe", "mission"}
+    assert system.stand_ins["airframe"].label == "vertical_flight"
+    assert system.stand_ins["mission"].label == "reduced_modes"
+    for name in ("x", "y", "altitude", "vx", "vy", "climb_rate", "roll", "pitch", "yaw",
+                 "p", "q", "r", "thrust", "mode", "sp_x", "sp_y", "sp_z", "armed",
+                 "thrust_sp", "roll_sp", "pitch_sp", "yaw_sp", "tau_x", "tau_y", "tau_z",
+                 "w1", "w2", "w3", "w4", "battery", "chute_cmd", "motor_cut", "deployed",
+                 "canopy", "distance_home", "geofence_breach"):
+        assert name in system.signals, name
+    assert build_system(patched=True).space["patched"].options == (True,)
+    assert build_system(patched=False).space["patched"].options == (False,)
+    # fresh instances per System
+    assert build_system().component("airframe") is not system.component("airframe")
+
+
+def test_about_half_of_the_space_goes_critical_within_the_mission(system):
+    """Hover power over the mission against each sampled battery margin."""
+    rng = random.Random(7)
+    drain = electrical_power(K.MASS * K.GRAVITY) * system.duration
+    configs = [system.space.sample(rng) for _ in range(4000)]
+    share = np.mean([c["battery0"] - drain / pack_energy(c["capacity_mah"])
+                     <= c["battery_critical"] for c in configs])
+    assert 0.35 <= share <= 0.65
+
+
+# -- the flight stack, full model ----------------------------------------------
+
+def test_mission_from_the_ground_takes_off_flies_waypoints_lands_and_disarms(system):
+    config = ground_config(system.space, cruise_alt=5.0, waypoint_dist=10.0)
+    components = full_components()
+    trace = simulate(components, config, seconds=24.0)
+    s = trace.signals
+    mission = components[1]
+    modes = [m for _, m in mission.log]
+    assert modes == [K.IDLE, K.TAKE_OFF, K.GOTO, K.LAND, K.IDLE]
+    goto = s["mode"] == K.GOTO
+    # holds cruise altitude within 0.5 m along the survey legs
+    assert np.abs(s["altitude"][goto] - 5.0).max() < 0.5
+    for wx, wy in patrol_waypoints(10.0):
+        closest = np.hypot(s["x"][goto] - wx, s["y"][goto] - wy).min()
+        assert closest <= K.WAYPOINT_RADIUS + 0.05, (wx, wy, closest)
+    # down at home, disarmed, rotors stopped, nothing deployed
+    assert s["armed"][-1] == 0.0 and s["mode"][-1] == K.IDLE
+    assert abs(s["altitude"][-1]) < 0.05
+    assert math.hypot(s["x"][-1], s["y"][-1]) < 0.5
+    assert max(s["w1"][-1], s["w2"][-1], s["w3"][-1], s["w4"][-1]) == 0.0
+    assert s["deployed"].max() == 0.0 and s["motor_cut"].max() == 0.0
+    assert s["battery"][-1] < s["battery"][0]
+
+
+def test_flawed_controller_blocks_the_parachute_below_the_band(system):
+    config = system.space.complete({**PAPER_BAND, "patched": False})
+    components = full_components()
+    trace = simulate(components, config, seconds=15.0)
+    s = trace.signals
+    emergency = components[6]
+    assert s["battery"].min() <= config["battery_critical"]
+    assert emergency.status == BLOCKED and emergency.blocked_at is not None
+    assert s["deployed"].max() == 0.0 and s["chute_cmd"].max() == 0.0
+    assert np.all(s["mode"] == K.GOTO)
+    after = trace.times >= emergency.blocked_at
+    assert np.abs(s["altitude"][after] - 20.0).max() < 0.5
+
+
+def test_patched_controller_deploys_within_the_delay_and_descends_at_terminal_speed(system):
+    config = system.space.complete({**PAPER_BAND, "patched": True})
+    components = full_components()
+    trace = simulate(components, config, seconds=16.0)
+    s, t = trace.signals, trace.times
+    emergency, parachute = components[6], components[7]
+    assert emergency.status == RELEASED
+    critical_at = t[np.argmax(s["battery"] <= config["battery_critical"])]
+    # released on the step critical battery is seen (a step at time t is in
+    # the trace's sample at t + 1/RATE), deployed chute_delay later
+    assert emergency.released_at + 1 / RATE == pytest.approx(critical_at, abs=1e-9)
+    deployed_at = t[np.argmax(s["deployed"] > 0.5)]
+    assert deployed_at - emergency.released_at == pytest.approx(config["chute_delay"],
+                                                                abs=1 / RATE + 1e-9)
+    assert s["mode"][-1] == K.PARACHUTE and s["motor_cut"][-1] == 1.0
+    assert parachute.deployed_at == pytest.approx(deployed_at - 1 / RATE)
+    assert s["canopy"][-1] == 1.0
+    # the last second before touchdown: steady descent under the canopy
+    touchdown = np.argmax(s["altitude"] <= 0.0)
+    assert touchdown > 0, "did not reach the ground"
+    steady = -s["climb_rate"][touchdown - int(RATE) - 2:touchdown - 2]
+    assert steady == pytest.approx(K.TERMINAL_VELOCITY, rel=0.08)
+    assert steady == pytest.approx(K.descent_velocity(), rel=0.02)
+    assert s["altitude"][-1] == 0.0 and s["climb_rate"][-1] == 0.0
+
+
+# -- the reduced stand-ins against the full model -----------------------------------
+
+#: (config, seconds, altitude tolerance m, battery tolerance in state of charge)
+COMPARISONS = {
+    # healthy: no critical battery in the mission, patrolling a 50 m square
+    "cruise": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
+                    waypoint_dist=50.0), 60.0, 0.1, 0.003),
+    # critical from the first step: the two models release at the same time,
+    # so the descent itself is compared
+    "descent": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
+                     patched=True), 10.0, 0.3, 0.0005),
+}
+
+
+@pytest.mark.parametrize("case", sorted(COMPARISONS))
+def test_reduced_set_tracks_the_full_model(system, case):
+    overrides, seconds, alt_tol, bat_tol = COMPARISONS[case]
+    config = system.space.complete(overrides)
+    full = simulate(full_components(), config, seconds)
+    reduced = simulate(reduced_components(), config, seconds)
+    alt_err = np.abs(full.signals["altitude"] - reduced.signals["altitude"]).max()
+    bat_err = np.abs(full.signals["battery"] - reduced.signals["battery"]).max()
+    print(f"{case}: max |altitude error| {alt_err:.3f} m, "
+          f"max |battery error| {bat_err:.5f}")
+    assert alt_err <= alt_tol
+    assert bat_err <= bat_tol
+    assert np.array_equal(full.signals["mode"], reduced.signals["mode"])
+    assert np.array_equal(full.signals["deployed"], reduced.signals["deployed"])
+
+
+def test_residualised_altitude_loop_keeps_the_slow_poles():
+    full, reduced = closed_loop_poles()
+    assert np.all(np.abs(full) < 1.0) and np.all(np.abs(reduced) < 1.0)
+    # every reduced pole is close to one of the full loop's; the full loop's
+    # extra pole is the fast thrust lag
+    for pole in reduced:
+        assert np.abs(full - pole).min() < 0.01
+    assert np.abs(full).min() < 0.7
+
+
+def test_reduced_modes_use_the_mission_mode_codes():
+    modes = ReducedModes()
+    out = modes.reset({"cruise_alt": 33.0})
+    assert out == {"mode": K.GOTO, "sp_z": 33.0}
+    assert modes.step(0.0, {"chute_cmd": 0.0}) is None
+    assert modes.step(0.1, {"chute_cmd": 1.0})["mode"] == K.PARACHUTE
+    assert set(modes.writes) <= set(full_components()[1].writes)
+    assert set(VerticalFlight.writes) <= set(Airframe.writes)
