@@ -79,9 +79,13 @@ class Search:
         return judgement
 
     def _settings(self, max_examples: int):
-        from hypothesis import HealthCheck, Verbosity, settings
+        from hypothesis import HealthCheck, Phase, Verbosity, settings
 
+        # No explain phase: it traces every line of the simulation while
+        # shrinking (about 15x slower here) to annotate a traceback nobody sees.
+        phases = [Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink]
         return settings(max_examples=max_examples, deadline=None, database=None,
+                        phases=phases,
                         verbosity=Verbosity.quiet, print_blob=False,
                         report_multiple_bugs=False,
                         suppress_health_check=list(HealthCheck))

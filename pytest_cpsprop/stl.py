@@ -20,6 +20,21 @@ its bounded operators are O(N*w)), which dominates the run time.  This module
 Neither numpy nor rtamt is imported at module import time: the pytest plugin
 imports this module when it loads, and most test sessions never judge a trace.
 
+In brief::
+
+    prop = parse("always(x > 0 implies eventually[0:2](y > 0.5))")
+    prop.identifiers            # ('x', 'y'): signals and parameters alike
+    prop.horizon()              # inf; prop.bounded(10).horizon() == 12.0
+    ev = prop.compile(0.01)     # backend "auto": numpy here, rtamt otherwise
+    ev.robustness({"x": xs, "y": ys})   # robustness at every sample
+
+The tree (``Property.root``) is made of ``Var``, ``Const``, ``Arith``
+(``+ - * / abs sqrt exp pow``), ``Compare``, ``Not``, ``Logic``
+(``and or implies iff xor``) and ``Temporal`` (``always eventually until
+once historically since prev next rise fall``, with ``Bounds`` in seconds or
+None).  The numpy engine covers all of it except ``/ sqrt exp pow next rise
+fall``.
+
 Semantics (read off rtamt 0.4.10, ``semantics/stl/discrete_time/offline``)
 -------------------------------------------------------------------------
 Sample ``k`` is at time ``k * period``; robustness is returned at every
@@ -67,8 +82,8 @@ float variable first, found by running rtamt's own ANTLR lexer), characters
 the lexer silently drops, ``x.y`` and ``x/y`` (rtamt reads them as one name),
 a signal called ``time`` (rtamt's time-stamp column), bounds such as
 ``[0s:1]`` (rtamt crashes when only the lower bound has a unit), bounds with
-``lower > upper`` or negative, declarations/assignments (we judge one
-formula), and a length-1 trace (rtamt's ``evaluate`` raises
+``lower > upper``, an unbounded ``unless`` (rtamt crashes), hexadecimal
+literals, declarations/assignments (we judge one formula), and a length-1 trace (rtamt's ``evaluate`` raises
 ``UnboundLocalError``; the rtamt backend then runs rtamt's own visitor on the
 one sample).  rtamt's parser also rejects ``x - 1 > 0`` as ambiguous (it
 could read ``- 1`` as a negative literal); the hint says to write
@@ -103,7 +118,7 @@ log = logging.getLogger("pytest_cpsprop.stl")
 
 __all__ = [
     "Node", "Var", "Const", "Arith", "Compare", "Not", "Logic", "Temporal",
-    "Bounds", "Property", "Evaluator", "parse", "as_property",
+    "Bounds", "Property", "Evaluator", "parse", "as_property", "walk", "to_text",
 ]
 
 # --------------------------------------------------------------------------
@@ -686,10 +701,24 @@ class Property:
 
     def bounded(self, duration: float) -> "Property":
         """A copy where every unbounded always/eventually/until gets
-        ``[0, duration]``; its text is rtamt syntax for the new tree."""
+        ``[0, duration]``; its text is rtamt syntax for the new tree.
+
+        On a trace no longer than ``duration`` the copy has exactly the
+        verdicts of the original (windows are cut at the end of the trace
+        anyway).  A float duration is snapped like a period, so
+        ``30 * 0.1`` means 3 s.
+        """
         upper = _seconds(duration)
         if upper < 0:
             raise PropertyError(f"bounded() needs a duration >= 0, got {duration}")
+        try:
+            _decimal_text(upper)
+        except PropertyError:
+            raise PropertyError(
+                f"bounded(): {duration} s ({upper} s) cannot be written as an rtamt time "
+                f"bound (no finite decimal form); any duration >= the trace length gives "
+                f"the same verdicts, so pass a rounder one that is a multiple of the period"
+            ) from None
         root = _bound_tree(self.root, Bounds(Fraction(0), upper))
         if root == self.root:
             return self
@@ -773,30 +802,32 @@ def _bound_tree(node: Node, bounds: Bounds) -> Node:
     return node
 
 
+def _snap(value: float) -> Fraction:
+    """The simplest fraction within 8 ulps of a float: what a computed time
+    such as ``0.1``, ``1/48`` or ``3 * 0.1`` is meant to be."""
+    tolerance = 8 * math.ulp(value)
+    for digits in range(1, 16):
+        candidate = Fraction(value).limit_denominator(10 ** digits)
+        if abs(candidate - Fraction(value)) <= tolerance:
+            return candidate
+    return Fraction(value)
+
+
 def _seconds(value) -> Fraction:
-    """A duration as an exact fraction; floats by their shortest repr."""
-    if isinstance(value, (Fraction, int)):
+    """A duration in seconds as an exact fraction (floats are snapped)."""
+    if isinstance(value, (Fraction, int)) and not isinstance(value, bool):
         return Fraction(value)
     if isinstance(value, Real) and math.isfinite(float(value)):
-        return Fraction(Decimal(repr(float(value))))
+        return _snap(float(value))
     raise PropertyError(f"a duration must be a finite number of seconds, got {value!r}")
 
 
 def _exact_period(period) -> Fraction:
-    """The sampling period as a fraction: a float is read as the simplest
-    fraction within 8 ulps of it (0.1 -> 1/10, 1/48 -> 1/48)."""
+    """The sampling period as a fraction (0.1 -> 1/10, 1/48 -> 1/48)."""
     if isinstance(period, bool) or not isinstance(period, Real) \
             or not math.isfinite(float(period)) or period <= 0:
         raise PropertyError(f"the sampling period must be a positive number of seconds, got {period!r}")
-    if isinstance(period, (Fraction, int)):
-        return Fraction(period)
-    value = float(period)
-    tolerance = 8 * math.ulp(value)
-    for digits in range(1, 16):
-        candidate = Fraction(value).limit_denominator(10 ** digits)
-        if candidate > 0 and abs(candidate - Fraction(value)) <= tolerance:
-            return candidate
-    return Fraction(value)
+    return _seconds(period)
 
 
 def _sample_bounds(root: Node, period: Fraction) -> dict:
@@ -1095,7 +1126,8 @@ def _until_window(left, right, width: int):
 
     within = _clamp_scan(q, np.maximum(p, q))
     rest_of_block = np.minimum.accumulate(p[:, ::-1], axis=1)[:, ::-1]
-    left_before = np.minimum.accumulate(p, axis=1)
+    left_before = np.concatenate(
+        (np.full((p.shape[0], 1), np.inf), np.minimum.accumulate(p, axis=1)[:, :-1]), axis=1)
     prefix_until = np.maximum.accumulate(np.minimum(q, left_before), axis=1)
     next_row = np.concatenate((prefix_until[1:], np.full((1, width), -np.inf)))
     out = np.maximum(within, np.minimum(rest_of_block, next_row))

@@ -40,8 +40,8 @@ PAPER_BAND = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
                   battery_critical=0.07, battery0=0.075, waypoint_dist=50.0)
 
 
-def simulate(components, config, seconds):
-    return run(components, config, seconds=seconds, sample_rate=RATE, fidelity="full")
+def simulate(components, config, seconds, fidelity="full"):
+    return run(components, config, seconds=seconds, sample_rate=RATE, fidelity=fidelity)
 
 
 def reduced_components():
@@ -203,15 +203,26 @@ def test_patched_controller_deploys_within_the_delay_and_descends_at_terminal_sp
 
 # -- the reduced stand-ins against the full model -----------------------------------
 
-#: (config, seconds, altitude tolerance m, battery tolerance in state of charge)
+#: (config, seconds, altitude tolerance m, battery tolerance in state of charge).
+#: The reduced model leaves out the thrust of horizontal flight, so its battery
+#: drains slower: by about 1.5 % of the power on long legs in still air, up to
+#: about 8 % on a 10 m square in strong wind (many corners, tilt into the wind).
 COMPARISONS = {
     # healthy: no critical battery in the mission, patrolling a 50 m square
     "cruise": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
                     waypoint_dist=50.0), 60.0, 0.1, 0.003),
+    # healthy, the worst case for the battery: tight square, strong wind
+    "cruise_tight_windy": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
+                                waypoint_dist=10.0, wind_speed=8.0, wind_dir=120.0,
+                                capacity_mah=3000.0), 60.0, 0.1, 0.0065),
     # critical from the first step: the two models release at the same time,
     # so the descent itself is compared
     "descent": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
                      patched=True), 10.0, 0.3, 0.0005),
+    # the same in strong wind: the full model's canopy also sees the horizontal
+    # air speed until the vehicle drifts with the wind
+    "descent_windy": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
+                           patched=True, wind_speed=8.0, wind_dir=30.0), 10.0, 0.75, 0.0005),
 }
 
 
@@ -220,7 +231,7 @@ def test_reduced_set_tracks_the_full_model(system, case):
     overrides, seconds, alt_tol, bat_tol = COMPARISONS[case]
     config = system.space.complete(overrides)
     full = simulate(full_components(), config, seconds)
-    reduced = simulate(reduced_components(), config, seconds)
+    reduced = simulate(reduced_components(), config, seconds, fidelity="surrogate")
     alt_err = np.abs(full.signals["altitude"] - reduced.signals["altitude"]).max()
     bat_err = np.abs(full.signals["battery"] - reduced.signals["battery"]).max()
     print(f"{case}: max |altitude error| {alt_err:.3f} m, "

@@ -32,8 +32,9 @@ and residualising it leaves the channel unchanged. In deviations from hover
     A = [0  -c_d/m   1/m  ]   B = [0      ]    u = T_c - m g
         [0    0   -1/tau_m]       [1/tau_m]
 
-tau_m = 0.03 s against closed-loop altitude poles of about 0.3-3 rad/s:
-the thrust state is fast. Residualising it (singular perturbation: dT' = 0)
+tau_m = 0.03 s (a closed-loop pole near -27 rad/s) against the altitude
+loop's poles near -0.25 and -2.0 +/- 0.9j rad/s (``closed_loop_poles``,
+mapped from the discrete poles by s = ln(z) / h): the thrust state is fast. Residualising it (singular perturbation: dT' = 0)
 is the static condensation of the fast block, the same Schur complement as
 K~ = Kpp - Kpi Kii^-1 Kip in the paper::
 

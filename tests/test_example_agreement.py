@@ -1,0 +1,80 @@
+"""The example's surrogate and full model agree on the parachute property.
+
+A fixed sample of configurations (seeded: boundary-biased, uniform, and the
+deployment band's edges approached from both sides) is judged on the slice
+(VerticalFlight, ReducedModes, battery, emergency, parachute) and on the full
+PyBullet stack, with the same compiled property. Every verdict must agree,
+for the flawed and the patched controller alike.
+"""
+
+from __future__ import annotations
+
+import random
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
+
+from drone.model import build_system  # noqa: E402
+from pytest_cpsprop.check import Checker  # noqa: E402
+from pytest_cpsprop.marker import StlSpec  # noqa: E402
+from pytest_cpsprop.options import Settings  # noqa: E402
+from pytest_cpsprop.store import Store  # noqa: E402
+
+PHI = ("always((battery < battery_critical and altitude > 1.0) "
+       "implies eventually[0:2](deployed > 0.5))")
+EDGE = 1.0  # m: how far inside/outside the band the edge cases sit
+
+
+def checker(tmp_path, patched=None):
+    settings = Settings(full=False, max_examples=None, seed=0, no_escalate=False,
+                        report=None, store=tmp_path, stl_backend="auto",
+                        full_timeout=120.0, conformance=0, full_factor=1)
+    return Checker(nodeid="agreement", spec=StlSpec(PHI, "drone"),
+                   system=build_system(patched=patched), settings=settings,
+                   store=Store(tmp_path))
+
+
+def sample(space, n_random=40, seed=2026):
+    rng = random.Random(seed)
+    configs = [space.sample(rng, boundary=0.5) for _ in range(n_random // 2)]
+    configs += [space.sample(rng) for _ in range(n_random - n_random // 2)]
+    # Edges of the deployment band, with critical battery reached early so the
+    # gate is what decides: cruise just inside and just outside each limit.
+    for i, (edge, side) in enumerate([("min", -1), ("min", 1), ("max", -1), ("max", 1)] * 3):
+        c = space.sample(rng)
+        c.update(min_deploy_alt=20.0 + 4 * i, max_deploy_alt=60.0 + 4 * i,
+                 battery0=c["battery_critical"] + 0.002)
+        limit = c["min_deploy_alt"] if edge == "min" else c["max_deploy_alt"]
+        c["cruise_alt"] = limit + side * EDGE
+        c["patched"] = [True, False][i % 2]
+        configs.append(space.adapt(c))  # a space that fixes the version keeps it
+    return configs
+
+
+def test_surrogate_and_full_model_agree_on_a_fixed_sample(tmp_path):
+    ch = checker(tmp_path)
+    configs = sample(ch.system.space)
+    assert len(configs) >= 50
+    rows = []
+    for c in configs:
+        s = ch.judge_surrogate(c)
+        f = ch.oracle.judge(ch.run_full(c))
+        rows.append((s.violated, f.violated, s.robustness, f.robustness, c))
+    disagreements = [r for r in rows if r[0] != r[1]]
+    assert not disagreements, "\n".join(
+        f"surrogate {r[2]:.4g} vs full {r[3]:.4g} at {r[4]}" for r in disagreements)
+    # The sample must exercise both verdicts, or agreement means little.
+    violated = sum(r[1] for r in rows)
+    assert 5 <= violated <= len(rows) - 5, violated
+    # Every violation is a flawed controller outside its deployment band.
+    for s_v, f_v, _, _, c in rows:
+        if f_v:
+            assert c["patched"] is False
+            assert not c["min_deploy_alt"] <= c["cruise_alt"] <= c["max_deploy_alt"]
+
+
+def test_patched_controller_never_violates_on_the_sample(tmp_path):
+    ch = checker(tmp_path, patched=True)
+    for c in sample(ch.system.space, n_random=10, seed=7):
+        assert not ch.judge_surrogate(c).violated

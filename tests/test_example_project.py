@@ -1,0 +1,41 @@
+"""The main job, as the README runs it: ``pytest example_project``.
+
+Run in a subprocess from the repository root, with the store redirected to a
+temporary directory so the check leaves the example project untouched.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_main_job_finds_confirms_and_stores_the_bug_and_the_patch_holds(tmp_path):
+    store = tmp_path / "store"
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "example_project", "-p", "no:cacheprovider",
+         f"--cps-store={store}", "-p", "no:randomly"],
+        cwd=ROOT, capture_output=True, text=True, timeout=900)
+    out = proc.stdout
+    assert proc.returncode == 0, out + proc.stderr
+    assert "1 passed, 1 xfailed" in out
+    for line in [
+        "cpsprop: property violated: the surrogate counterexample is confirmed on the full model",
+        "slice: 5/9 components; signals altitude, battery, deployed; stand-ins "
+        "airframe->vertical_flight, mission->reduced_modes; dropped position_ctrl, "
+        "attitude_ctrl, mixer, telemetry",
+        "surrogate  violated",
+        "full       confirmed",
+    ]:
+        assert line in out, line
+    [path] = store.glob("*.yaml")
+    [entry] = yaml.safe_load(path.read_text())["entries"]
+    cex = entry["config"]
+    assert entry["kind"] == "confirmed" and cex["patched"] is False
+    # The shrunk counterexample is the bug: critical battery outside the band.
+    assert not cex["min_deploy_alt"] <= cex["cruise_alt"] <= cex["max_deploy_alt"]
