@@ -67,7 +67,8 @@ class Checker:
         self.timeout = spec.full_timeout or settings.full_timeout
         self.result = R.CpsResult(
             nodeid=nodeid, property=spec.property, system=system.name,
-            slice=R.SliceInfo.from_slice(self.slice), seed=self.seed,
+            slice=R.SliceInfo.from_slice(self.slice), seed=settings.seed,
+            test_seed=self.seed,
             backend=self.oracle.backend, profile=settings.profile)
         self.surrogate_seconds = 0.0
 

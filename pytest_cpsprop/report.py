@@ -96,7 +96,7 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
         lines.append(f"  stored in: {store_path}")
     for path in res.artifacts:
         lines.append(f"  artifact: {path}")
-    lines.append(f"  reproduce: pytest '{res.nodeid}' --cps-seed=<seed of this run>")
+    lines.append(f"  reproduce: pytest '{res.nodeid}' --cps-seed={res.seed}")
     return "\n".join(lines)
 
 
@@ -159,6 +159,7 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
             "agreement": _agreement(r.agreement),
             "replays": d["replays"],
             "seed": r.seed,
+            "test_seed": r.test_seed,
             "backend": r.backend,
             "error": r.error or None,
             "artifacts": r.artifacts,

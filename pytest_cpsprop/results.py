@@ -84,7 +84,8 @@ class CpsResult:
     counterexample: dict[str, Any] | None = None
     agreement: dict[str, Any] | None = None
     replays: list[Replay] = field(default_factory=list)
-    seed: int | None = None
+    seed: int | None = None          # the run's --cps-seed
+    test_seed: int | None = None     # the search seed derived from it for this test
     backend: str = ""
     profile: str = "default"
     artifacts: list[str] = field(default_factory=list)

@@ -295,12 +295,14 @@ def _load_rtamt() -> None:
 class _SyntaxProblem(Exception):
     """Raised by our ANTLR listeners; carries a 1-based line and 0-based column."""
 
-    def __init__(self, line: int, column: int, message: str, token: str | None = None):
+    def __init__(self, line: int, column: int, message: str, token: str | None = None,
+                 keyword: bool = False):
         super().__init__(message)
         # ANTLR lists every expected token type, many as <INVALID>; the hint
         # says what to write instead, so keep only the first part.
         message = message.split(" expecting ")[0]
         self.line, self.column, self.message, self.token = line, column, message, token
+        self.keyword = keyword  # the offending token is a reserved word
 
 
 @functools.lru_cache(maxsize=1)
@@ -318,7 +320,11 @@ def _listener_classes():
         # four), so we accept exactly what rtamt accepts -- plus a position.
         def syntaxError(self, recognizer, offendingSymbol, line, column, msg, e):
             text = getattr(offendingSymbol, "text", None)
-            raise _SyntaxProblem(line, column, msg, text)
+            kind = getattr(offendingSymbol, "type", None)
+            names = recognizer.symbolicNames
+            keyword = (bool(text) and text.isalpha() and kind is not None
+                       and 0 <= kind < len(names) and names[kind] != "Identifier")
+            raise _SyntaxProblem(line, column, msg, text, keyword)
 
         def _at(self, recognizer, index, what):
             token = recognizer.getTokenStream().get(index)
@@ -375,7 +381,7 @@ def _hint_for(problem: _SyntaxProblem, text: str) -> str:
                 "`(x - 1) > 0` instead of `x - 1 > 0`")
     if token == "<EOF>":
         return "the property ends too early: an operand or a `)` is missing"
-    if token.isalpha():
+    if problem.keyword:
         return (f"`{token}` is a reserved word in rtamt (an operator, a time unit "
                 f"such as s/ms/us/ns, or a keyword); rename the signal")
     if problem.message.startswith("token recognition error"):

@@ -57,7 +57,7 @@ def test_same_seed_same_search_other_seed_other_search(toy):
     assert a["test_flawed"]["counterexample"] == b["test_flawed"]["counterexample"]
     assert a["test_flawed"]["examples"] == b["test_flawed"]["examples"]
     _, c = run_json(toy, "--cps-seed=8")
-    assert c["test_flawed"]["seed"] != a["test_flawed"]["seed"]
+    assert c["test_flawed"]["test_seed"] != a["test_flawed"]["test_seed"]
 
 
 def test_seed_is_in_the_report_header(toy):

@@ -205,6 +205,8 @@ def test_syntax_error_on_a_later_line():
     ("x != 1", "!=="),
     ("x - 1 > 0", "parentheses"),
     ("s > 1", "reserved word"),
+    ("(x > 1) and F", "reserved word"),
+    ("(x > 1) foo", "rtamt syntax"),
     ("x' > 1", "not part of rtamt"),
     ("x.speed > 1", "plain signal names"),
     ("x/y > 1", "spaces"),
