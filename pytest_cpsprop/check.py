@@ -36,6 +36,7 @@ class Checked:
     entries: list[dict[str, Any]] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     error: BaseException | None = None
+    interrupted: bool = False
 
 
 def test_seed(seed: int, nodeid: str) -> int:
@@ -65,11 +66,14 @@ class Checker:
                              settings.stl_backend)
         self.seed = test_seed(settings.seed, nodeid)
         self.timeout = spec.full_timeout or settings.full_timeout
+        self.notes: list[str] = []
+        self.last_full_trace = None
         self.result = R.CpsResult(
             nodeid=nodeid, property=spec.property, system=system.name,
             slice=R.SliceInfo.from_slice(self.slice), seed=settings.seed,
             test_seed=self.seed,
             backend=self.oracle.backend, profile=settings.profile)
+        self.result.budget = settings.campaign or self.budget()
         self.surrogate_seconds = 0.0
 
     # -- the two fidelities ---------------------------------------------------
@@ -90,9 +94,12 @@ class Checker:
     def run_full(self, config: Mapping[str, Any]):
         from .system import FULL, run
 
-        return run(self.system.components, self.system.space.complete(config),
-                   seconds=self.seconds, sample_rate=float(self.system.sample_rate),
-                   fidelity=FULL, timeout=self.timeout)
+        self.last_full_trace = None
+        trace = run(self.system.components, self.system.space.complete(config),
+                    seconds=self.seconds, sample_rate=float(self.system.sample_rate),
+                    fidelity=FULL, timeout=self.timeout)
+        self.last_full_trace = trace  # kept for the counterexample's artifacts
+        return trace
 
     # -- the pipeline -----------------------------------------------------------
     def budget(self) -> int:
@@ -105,10 +112,12 @@ class Checker:
         res = self.result
         try:
             cex = self._replay(out)
-            if cex is None:
+            if cex is None and self.settings.campaign:
+                cex = self._campaign(out)
+            elif cex is None:
                 cex = self._search(out)
             if cex is not None:
-                self._escalate(cex, out)
+                self._escalate(cex, out, interrupted=out.interrupted)
             elif self.settings.full:
                 self._conform(out)
         except (SimulationError, CpsError) as exc:
@@ -182,17 +191,21 @@ class Checker:
             return None, None
         return search.outcome.best_config, search.outcome.best_robustness
 
-    def _escalate(self, cex: dict[str, Any], out: Checked) -> None:
+    def _escalate(self, cex: dict[str, Any], out: Checked, interrupted: bool = False) -> None:
         from .escalation import escalate
 
         res = self.result
         res.counterexample = dict(cex)
-        if self.settings.no_escalate:
+        if interrupted:
+            res.full = R.Verdict(R.SKIPPED, reason="interrupted (Ctrl-C)")
+        elif self.settings.no_escalate:
             res.full = R.Verdict(R.SKIPPED, reason="--cps-no-escalate")
         elif not self.spec.escalate:
             res.full = R.Verdict(R.SKIPPED, reason="escalate=False on the marker")
         else:
             res.full = escalate(self.run_full, self.oracle.judge, cex, self.timeout)
+        if self.settings.artifacts is not None:
+            self._write_artifacts(cex)
         kind = {R.CONFIRMED: S.CONFIRMED, R.NOT_REPRODUCED: S.MISMATCH,
                 R.SKIPPED: S.SURROGATE_ONLY}.get(res.full.verdict, S.FULL_FAULT)
         out.entries.append(S.new_entry(
@@ -236,3 +249,116 @@ class Checker:
             res.surrogate = R.Verdict(R.VIOLATED, robustness=row["surrogate"],
                                       reason="found by the conformance sample")
             self._escalate(row["config"], out)
+
+    # -- campaign mode ------------------------------------------------------------
+    def _campaign(self, out: Checked) -> dict[str, Any] | None:
+        """Run the campaign budget, keep every point, return the worst violation."""
+        from .search import Search
+
+        points: list[dict[str, Any]] = []
+
+        def evaluate(config):
+            trace = self.run_surrogate(config)
+            judgement = self.oracle.judge(trace)
+            point = {"config": dict(config), "robustness": judgement.robustness,
+                     "violated": judgement.violated}
+            for name, fn in self.system.margins.items():
+                point[name] = float(fn(config, trace))
+            points.append(point)
+            return judgement
+
+        search = Search(space=self.system.space, free=self.slice.params, evaluate=evaluate,
+                        seed=self.seed, max_examples=self.settings.campaign,
+                        progress=self.progress)
+        self._search_obj = search
+        started = time.perf_counter()
+        outcome = search.campaign(self.settings.campaign)
+        self.surrogate_seconds += time.perf_counter() - started
+        res = self.result
+        res.examples = outcome.examples
+        distinct = outcome.violations
+        res.distinct = [{"config": c, "robustness": r} for c, r in distinct]
+        res.campaign = {"runs": outcome.examples, "violations": len(distinct),
+                        "rate": len(distinct) / outcome.examples if outcome.examples else 0.0,
+                        "interrupted": outcome.interrupted,
+                        "margins": list(self.system.margins)}
+        self._write_campaign(points)
+        if outcome.interrupted:
+            out.interrupted = True
+        if outcome.crash is not None:
+            raise outcome.crash
+        if not distinct:
+            res.surrogate = R.Verdict(R.SATISFIED, robustness=outcome.best_robustness)
+            return None
+        config, rho = min(distinct, key=lambda v: v[1])
+        res.surrogate = R.Verdict(R.VIOLATED, robustness=rho,
+                                  reason=f"worst of {len(distinct)} distinct violations")
+        return config
+
+    def _write_campaign(self, points: list[dict[str, Any]]) -> None:
+        import csv
+
+        from . import artifacts as A
+
+        root = self.settings.artifacts or (self.settings.store.parent / "artifacts")
+        where = A.folder(root, self.nodeid)
+        names = list(self.system.margins) or [p for p in self.slice.params
+                                              if _numeric(self.system.space, p)][:2]
+        table = where / "campaign.csv"
+        params = list(self.system.space.names)
+        with open(table, "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["run", "violated", "robustness", *self.system.margins, *params])
+            for i, p in enumerate(points):
+                writer.writerow([i + 1, int(p["violated"]), f"{p['robustness']:.9g}",
+                                 *(f"{p[m]:.9g}" for m in self.system.margins),
+                                 *(p["config"][k] for k in params)])
+        self.result.artifacts.append(str(table))
+        if len(names) < 2 or not points:
+            return
+        if not A.have_matplotlib():
+            self.notes.append("plots skipped: matplotlib is not installed (pip install "
+                              "'pytest-cpsprop[plots]')")
+            return
+        for p in points:
+            for n in names:
+                p.setdefault(n, p["config"].get(n))
+        self.result.artifacts.append(A.plot_margins(
+            where / "margins.png", points, names[:2],
+            f"{self.spec.label}: {self.result.campaign['violations']}/{len(points)} "
+            f"violated"))
+
+    # -- artifacts ----------------------------------------------------------------
+    def _write_artifacts(self, cex: dict[str, Any]) -> None:
+        from . import artifacts as A
+
+        where = A.folder(self.settings.artifacts, self.nodeid)
+        res = self.result
+        files = [A.write_config(where / "counterexample.yaml", self.system.space.complete(cex),
+                                header=f"{self.nodeid}: {self.spec.property}")]
+        sur = self.run_surrogate(cex)
+        sur_j = self.oracle.judge(sur)
+        signals = list(self.slice.property_signals)
+        files += A.write_trace(where / "surrogate", sur, sur_j.body if sur_j.body is not None
+                               else sur_j.signal)
+        runs = [("surrogate", sur, sur_j.body if sur_j.body is not None else sur_j.signal,
+                 sur_j.first_violation_s)]
+        full = getattr(self, "last_full_trace", None)
+        if full is not None:
+            full_j = self.oracle.judge(full)
+            rho = full_j.body if full_j.body is not None else full_j.signal
+            files += A.write_trace(where / "full", full, rho)
+            runs.append(("full", full, rho, full_j.first_violation_s))
+        if A.have_matplotlib():
+            files += A.plot_counterexample(where / "counterexample.png", self.spec.property,
+                                           signals, runs)
+        else:
+            self.notes.append("plots skipped: matplotlib is not installed (pip install "
+                              "'pytest-cpsprop[plots]')")
+        res.artifacts.extend(files)
+
+
+def _numeric(space: Any, name: str) -> bool:
+    from .space import Choice
+
+    return not isinstance(space[name], Choice)

@@ -48,6 +48,8 @@ OPTIONS = (
            "(full verdict 'skipped')", "bool", False),
     Option("cps-report", "write a JSON report of every stl test to PATH", "path", None,
            "PATH"),
+    Option("cps-artifacts", "write traces (CSV, NPZ), configurations (YAML) and plots "
+           "of every counterexample, and campaign figures, under DIR", "path", None, "DIR"),
     Option("cps-store", "directory of the counterexample store, relative to the rootdir",
            "path", ".cpsprop/store", "DIR"),
     Option("cps-stl-backend", "STL evaluator: auto (numpy where supported, else rtamt), "
@@ -57,6 +59,10 @@ OPTIONS = (
     Option("cps-conformance", "configurations in the --cps-full conformance sample "
            "(boundary-biased and random)", "int", 20, "N", minimum=0),
     Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
+           minimum=1),
+    Option("cps-campaign", "campaign mode: run N surrogate examples per stl test past "
+           "the first violation, collect the distinct violations, and write the table "
+           "and the margin-space figure (also when interrupted)", "int", None, "N",
            minimum=1),
 )
 
@@ -77,18 +83,20 @@ def add_options(parser: pytest.Parser) -> None:
 
 @dataclass(frozen=True)
 class Settings:
-    """The resolved options of one run."""
+    """The resolved options of one run (the defaults are those of the options)."""
 
-    full: bool
-    max_examples: int | None
-    seed: int
-    no_escalate: bool
-    report: Path | None
-    store: Path
-    stl_backend: str
-    full_timeout: float
-    conformance: int
-    full_factor: int
+    full: bool = False
+    max_examples: int | None = None
+    seed: int = 0
+    no_escalate: bool = False
+    report: Path | None = None
+    artifacts: Path | None = None
+    store: Path = Path(".cpsprop/store")
+    stl_backend: str = "auto"
+    full_timeout: float = 300.0
+    conformance: int = 20
+    full_factor: int = 5
+    campaign: int | None = None
 
     @property
     def profile(self) -> str:
@@ -98,7 +106,7 @@ class Settings:
 def resolve(config: pytest.Config) -> Settings:
     values = {opt.dest: _value(config, opt) for opt in OPTIONS}
     root = Path(config.rootpath)
-    for key in ("report", "store"):
+    for key in ("report", "artifacts", "store"):
         name = "cps_" + key
         if values[name] is not None:
             values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \

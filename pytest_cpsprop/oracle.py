@@ -30,6 +30,7 @@ class Judgement:
     robustness: float
     signal: "np.ndarray"             # robustness over time of the whole property
     first_violation_s: float | None
+    body: "np.ndarray | None" = None  # robustness of an outermost always's body
 
     @property
     def violated(self) -> bool:
@@ -70,15 +71,15 @@ class Oracle:
         _check_finite(cols, self.property.identifiers, trace)
         signal = self.evaluator.robustness(cols)
         rho = float(signal[0])
+        body = self._body.robustness(cols) if self._body is not None else None
         first = None
         if rho < 0:
             first = 0.0
-            if self._body is not None:
-                body = self._body.robustness(cols)
+            if body is not None:
                 bad = (body < 0).nonzero()[0]
                 if len(bad):
                     first = float(bad[0]) * self.period
-        return Judgement(robustness=rho, signal=signal, first_violation_s=first)
+        return Judgement(robustness=rho, signal=signal, first_violation_s=first, body=body)
 
 
 def _always_body(prop: Any):

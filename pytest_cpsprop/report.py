@@ -157,6 +157,7 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
             "full": d["full"],
             "counterexample": d["counterexample"],
             "agreement": _agreement(r.agreement),
+            "campaign": r.campaign,
             "replays": d["replays"],
             "seed": r.seed,
             "test_seed": r.test_seed,

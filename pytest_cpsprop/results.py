@@ -79,6 +79,7 @@ class CpsResult:
     system: str = ""
     slice: SliceInfo | None = None
     examples: int = 0
+    budget: int = 0                  # examples the search was allowed
     surrogate: Verdict | None = None
     full: Verdict | None = None
     counterexample: dict[str, Any] | None = None
@@ -92,6 +93,7 @@ class CpsResult:
     error: str = ""
     distinct: list[dict[str, Any]] = field(default_factory=list)
     best_robustness: float | None = None
+    campaign: dict[str, Any] | None = None
 
     @property
     def violated(self) -> bool:

@@ -127,8 +127,12 @@ class Search:
             out.robustness = out.best_robustness if out.examples else None
         return out
 
-    def campaign(self, runs: int, *, stop: Callable[[], bool] | None = None) -> Outcome:
-        """Keep searching past the first violation; collect distinct violations."""
+    def campaign(self, runs: int) -> Outcome:
+        """Keep searching past the first violation; collect distinct violations.
+
+        An interrupt ends the campaign early but keeps what it collected, so
+        the table and figures can still be written.
+        """
         from hypothesis import given, seed, target
 
         started = time.perf_counter()

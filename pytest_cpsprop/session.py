@@ -134,6 +134,9 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
         raise
     for problem in checked.problems:
         warnings.warn(CpspropWarning(problem), stacklevel=1)
+    state.notes.update(checker.notes)
+    if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
+        request.session.shouldstop = "cpsprop campaign interrupted"
     if checked.result.full and checked.result.full.reason.endswith("not installed"):
         state.notes.add(f"full model skipped: {checked.result.full.reason}; the surrogate "
                         f"still ran (install the 'full' extra)")
@@ -205,6 +208,17 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         for block in counterexample_blocks(state.results):
             tr.write_line("")
             tr.write_line(block)
+    campaigns = [r for r in state.results if r.campaign]
+    if campaigns:
+        tr.write_line("")
+        tr.write_line(f"{'campaign':<48} {'runs':>6} {'distinct violations':>20} "
+                      f"{'rate':>7}")
+        for r in campaigns:
+            c = r.campaign
+            name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
+            flag = " (interrupted)" if c["interrupted"] else ""
+            tr.write_line(f"{name:<48} {c['runs']:>6} {c['violations']:>20} "
+                          f"{c['rate']:>7.1%}{flag}")
     for nodeid, path in sorted(state.store_paths.items()):
         tr.write_line(f"store: {path}")
     for note in sorted(state.notes):

@@ -83,11 +83,19 @@ the lexer silently drops, ``x.y`` and ``x/y`` (rtamt reads them as one name),
 a signal called ``time`` (rtamt's time-stamp column), bounds such as
 ``[0s:1]`` (rtamt crashes when only the lower bound has a unit), bounds with
 ``lower > upper``, an unbounded ``unless`` (rtamt crashes), hexadecimal
-literals, declarations/assignments (we judge one formula), and a length-1 trace (rtamt's ``evaluate`` raises
-``UnboundLocalError``; the rtamt backend then runs rtamt's own visitor on the
-one sample).  rtamt's parser also rejects ``x - 1 > 0`` as ambiguous (it
-could read ``- 1`` as a negative literal); the hint says to write
-``(x - 1) > 0``.
+literals, declarations/assignments (we judge one formula), and a length-1
+trace (rtamt's ``evaluate`` raises ``UnboundLocalError``; the rtamt backend
+then runs rtamt's own visitor on the one sample).  rtamt's parser also
+rejects ``x - 1 > 0`` as ambiguous (it could read ``- 1`` as a negative
+literal); the hint says to write ``(x - 1) > 0``, and ``to_text`` puts every
+compound in parentheses for the same reason.
+
+Parsing once: ``parse`` lexes and parses with rtamt once and keeps that rtamt
+specification inside the Property; every rtamt-backed evaluator of the
+property reuses it (setting its sampling period before each evaluation, which
+is all the state offline evaluation has, so no ``reset()`` is needed).
+Properties made by ``bounded()`` parse their re-printed text lazily, the first
+time rtamt is actually needed.
 
 NaN robustness: rtamt's ``iff``/``xor`` of two infinite robustness values of
 the same sign give NaN, and Python's ``min``/``max`` then treat NaN depending
@@ -132,9 +140,8 @@ COMPARE_OPS = ("<", "<=", ">", ">=", "==", "!==")
 FUTURE_OPS = frozenset({"always", "eventually", "until"})
 PAST_OPS = frozenset({"once", "historically", "since"})
 TEMPORAL_NATIVE = FUTURE_OPS | PAST_OPS | {"prev"}
-# Known to rtamt, evaluated by rtamt only.
-TEMPORAL_OTHER = frozenset({"next", "rise", "fall"})
-ARITH_OTHER = frozenset({"/", "sqrt", "exp", "pow"})
+# rtamt also knows / sqrt exp pow (Arith) and next rise fall (Temporal);
+# those are left to rtamt.
 
 
 class Node:
@@ -320,26 +327,42 @@ def _listener_classes():
         # four), so we accept exactly what rtamt accepts -- plus a position.
         def syntaxError(self, recognizer, offendingSymbol, line, column, msg, e):
             text = getattr(offendingSymbol, "text", None)
-            kind = getattr(offendingSymbol, "type", None)
-            names = recognizer.symbolicNames
-            keyword = (bool(text) and text.isalpha() and kind is not None
-                       and 0 <= kind < len(names) and names[kind] != "Identifier")
+            keyword = _is_keyword(recognizer, offendingSymbol)
+            # `F > 1`: the parser trips over `>`, but the cause is the name
+            # before it, which rtamt reads as an operator.
+            index = getattr(offendingSymbol, "tokenIndex", -1)
+            if not keyword and index > 0:
+                before = recognizer.getTokenStream().get(index - 1)
+                if before.text in _NAME_LIKE_KEYWORDS and _is_keyword(recognizer, before):
+                    line, column, text, keyword = before.line, before.column, before.text, True
+                    msg = f"`{text}` is read as an operator"
             raise _SyntaxProblem(line, column, msg, text, keyword)
 
         def _at(self, recognizer, index, what):
             token = recognizer.getTokenStream().get(index)
             raise _SyntaxProblem(token.line, token.column, what, token.text)
 
-        def reportAmbiguity(self, recognizer, dfa, startIndex, stopIndex, exact, ambigAlts, configs):
+        def reportAmbiguity(self, recognizer, dfa, startIndex, *rest):
             self._at(recognizer, startIndex, "ambiguous expression")
 
-        def reportAttemptingFullContext(self, recognizer, dfa, startIndex, stopIndex, conflictingAlts, configs):
+        def reportAttemptingFullContext(self, recognizer, dfa, startIndex, *rest):
             self._at(recognizer, startIndex, "ambiguous expression")
 
-        def reportContextSensitivity(self, recognizer, dfa, startIndex, stopIndex, prediction, configs):
+        def reportContextSensitivity(self, recognizer, dfa, startIndex, *rest):
             self._at(recognizer, startIndex, "ambiguous expression")
 
     return LexerListener, ParserListener
+
+
+# Reserved words of rtamt that people use as signal names.
+_NAME_LIKE_KEYWORDS = frozenset("G F H O S U W X Y s ms us ns ps".split())
+
+
+def _is_keyword(recognizer, token) -> bool:
+    text, kind = getattr(token, "text", None), getattr(token, "type", None)
+    names = recognizer.symbolicNames
+    return (bool(text) and text.isalpha() and kind is not None
+            and 0 <= kind < len(names) and names[kind] != "Identifier")
 
 
 # Token types that belong to rtamt specification files, not to one formula.
@@ -520,8 +543,8 @@ def _rtamt_parse(text: str, names: Sequence[str]):
             hint = "rtamt cannot handle this construct (e.g. `unless` needs bounds)"
         raise _error(text, None, 0, f"rtamt rejects the property: {message}", hint) from None
     if len(spec.ast.specs) != 1:
-        raise _error(text, None, 0, "expected exactly one formula",
-                     "write a single STL formula")
+        raise _error(text, None, 0, f"rtamt reads {len(spec.ast.specs)} formulas here",
+                     "an operator (`and`, `or`, ...) is probably missing between two parts")
     return spec
 
 
@@ -758,7 +781,7 @@ class Property:
         samples = _sample_bounds(self.root, exact)  # rejects non-multiples for every backend
         offender = self.unsupported()
         if backend == "rtamt":
-            return Evaluator(self, period, exact, "rtamt", None, None)
+            return Evaluator(self, period, exact, "rtamt", "backend='rtamt' was requested", None)
         if offender is not None:
             where = f"operator `{_op_name(offender)}` in `{to_text(offender)}`"
             if backend == "numpy":
@@ -832,7 +855,8 @@ def _exact_period(period) -> Fraction:
     """The sampling period as a fraction (0.1 -> 1/10, 1/48 -> 1/48)."""
     if isinstance(period, bool) or not isinstance(period, Real) \
             or not math.isfinite(float(period)) or period <= 0:
-        raise PropertyError(f"the sampling period must be a positive number of seconds, got {period!r}")
+        raise PropertyError(
+            f"the sampling period must be a positive number of seconds, got {period!r}")
     return _seconds(period)
 
 
@@ -941,15 +965,9 @@ def _logic_fns():
         "or": _py_max,
         "implies": lambda a, b: _py_max(-a, b),
         # inf - inf is NaN here exactly as in rtamt; silence numpy's warning.
-        "iff": lambda a, b: _quiet(lambda: -np.abs(a - b)),
-        "xor": lambda a, b: _quiet(lambda: np.abs(a - b)),
+        "iff": lambda a, b: -np.abs(a - b),  # inf - inf is NaN, as in rtamt
+        "xor": lambda a, b: np.abs(a - b),
     }
-
-
-def _quiet(fn):
-    import numpy as np
-    with np.errstate(invalid="ignore"):
-        return fn()
 
 
 class _LazyTable(dict):
@@ -1131,7 +1149,7 @@ def _until_window(left, right, width: int):
     p, q = p.reshape(-1, width), q.reshape(-1, width)
 
     within = _clamp_scan(q, np.maximum(p, q))
-    rest_of_block = np.minimum.accumulate(p[:, ::-1], axis=1)[:, ::-1]
+    rest_of_block = np.minimum.accumulate(p, axis=1)
     left_before = np.concatenate(
         (np.full((p.shape[0], 1), np.inf), np.minimum.accumulate(p, axis=1)[:, :-1]), axis=1)
     prefix_until = np.maximum.accumulate(np.minimum(q, left_before), axis=1)
@@ -1168,7 +1186,10 @@ class Evaluator:
         if self._program is None:
             return self._rtamt(cols, n)
         try:
-            return np.asarray(self._program(cols, n), dtype=float).copy()
+            # inf - inf, overflow to inf: Python floats (rtamt) do this
+            # silently, and a warning would be an error under -W error.
+            with np.errstate(all="ignore"):
+                return np.asarray(self._program(cols, n), dtype=float).copy()
         except _NanReached:
             log.debug("property %r: NaN robustness reached a temporal operator; "
                       "judging this trace with rtamt", self.property.text)
@@ -1178,13 +1199,15 @@ class Evaluator:
 
     def _columns(self, trace) -> tuple[dict, int]:
         if not isinstance(trace, Mapping):
-            raise TraceError(f"a trace must map signal names to samples, got {type(trace).__name__}")
+            raise TraceError(
+                f"a trace must map signal names to samples, got {type(trace).__name__}")
         names = self.property.identifiers
         missing = [name for name in names if name not in trace]
         if missing:
+            present = ", ".join(map(repr, sorted(trace))) or "nothing"
             raise TraceError(
                 f"the trace lacks {', '.join(map(repr, missing))} read by the property "
-                f"{self.property.text!r}; the trace has: {', '.join(map(repr, sorted(trace))) or 'nothing'}")
+                f"{self.property.text!r}; the trace has: {present}")
         cols = {name: self._column(name, trace[name]) for name in names}
         lengths = {name: len(col) for name, col in cols.items()}
         if len(set(lengths.values())) > 1:
@@ -1195,7 +1218,8 @@ class Evaluator:
         else:  # a property without names still needs to know N
             n = min((len(v) for v in trace.values()), default=0)
         if n == 0:
-            raise TraceError(f"the trace is empty; property {self.property.text!r} needs at least one sample")
+            raise TraceError(f"the trace is empty; property {self.property.text!r} "
+                             f"needs at least one sample")
         for name, col in cols.items():
             self._check_finite(name, col)
         return cols, n

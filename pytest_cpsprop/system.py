@@ -123,7 +123,9 @@ class System:
     ``sample_rate`` is the rate (Hz) at which signals are recorded for the
     property; it defaults to the slowest component rate.
 
-    ``full_timeout`` overrides ``cps_full_timeout`` for this system.
+    ``margins`` optionally maps names to functions ``(config, trace) ->
+    float`` that place a run in a margin space (distance to the controller's
+    own decision boundaries); campaigns plot the first two.
     """
 
     components: Sequence[Component]
@@ -133,6 +135,7 @@ class System:
     sample_rate: float | None = None
     name: str = "system"
     description: str = ""
+    margins: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from .space import Space

@@ -27,9 +27,7 @@ EDGE = 1.0  # m: how far inside/outside the band the edge cases sit
 
 
 def checker(tmp_path, patched=None):
-    settings = Settings(full=False, max_examples=None, seed=0, no_escalate=False,
-                        report=None, store=tmp_path, stl_backend="auto",
-                        full_timeout=120.0, conformance=0, full_factor=1)
+    settings = Settings(store=tmp_path, full_timeout=120.0)
     return Checker(nodeid="agreement", spec=StlSpec(PHI, "drone"),
                    system=build_system(patched=patched), settings=settings,
                    store=Store(tmp_path))

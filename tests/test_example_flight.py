@@ -27,7 +27,8 @@ from drone.emergency import BLOCKED, RELEASED, EmergencyController  # noqa: E402
 from drone.flight import patrol_waypoints  # noqa: E402
 from drone.model import build_system, full_components, ground_config  # noqa: E402
 from drone.parachute import ParachuteRelease  # noqa: E402
-from drone.reduced import ReducedModes, VerticalFlight, closed_loop_poles  # noqa: E402
+from drone.reduced import (ReducedModes, VerticalFlight, closed_loop_poles,  # noqa: E402
+                           linearized_channel, reduced_vertical_model)
 from pytest_cpsprop.system import run  # noqa: E402
 
 RATE = 48.0
@@ -240,6 +241,25 @@ def test_reduced_set_tracks_the_full_model(system, case):
     assert bat_err <= bat_tol
     assert np.array_equal(full.signals["mode"], reduced.signals["mode"])
     assert np.array_equal(full.signals["deployed"], reduced.signals["deployed"])
+
+
+def test_vertical_model_is_the_linearised_airframe_with_the_rotor_residualised():
+    """The matrices of reduced.py's docstring, from linearize and residualize."""
+    lin = linearized_channel()
+    m, w0 = K.MASS, K.HOVER_W
+    a = np.array([[0.0, 1.0, 0.0],
+                  [0.0, -K.BODY_DRAG / m, 8 * K.KF * w0 / m],
+                  [0.0, 0.0, -1.0 / K.MOTOR_TAU]])
+    b_thrust = np.array([0.0, 0.0, 1.0 / (8 * K.KF * w0 * K.MOTOR_TAU)])
+    assert lin.state_names == ("z", "v", "w")
+    assert lin.A == pytest.approx(a, rel=1e-9, abs=1e-12)
+    assert lin.B[:, 0] == pytest.approx(b_thrust, rel=1e-9)
+    assert np.all(lin.B[:, 1:] == 0.0)  # roll and pitch do not enter at hover
+    reduced = reduced_vertical_model()
+    assert reduced.state_names == ("z", "v")
+    assert reduced.A == pytest.approx(np.array([[0.0, 1.0], [0.0, -K.BODY_DRAG / m]]),
+                                      abs=1e-12)
+    assert reduced.B == pytest.approx(np.array([[0.0], [1.0 / m]]), abs=1e-12)
 
 
 def test_residualised_altitude_loop_keeps_the_slow_poles():

@@ -134,10 +134,30 @@ def test_numpy_matches_rtamt(example):
     _judge_both(*example)
 
 
-@settings(max_examples=60, **SETTINGS)
-@given(case(max_len=400))
+@st.composite
+def long_case(draw):
+    """Traces of 50..400 samples, built from a drawn seed (Hypothesis would
+    cut lists this long short); windows then span many blocks of the sliding
+    algorithms."""
+    period, step = draw(st.sampled_from(PERIODS))
+    text = draw(formula(period, step, depth=4))
+    n = draw(st.integers(50, 400))
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    trace = {}
+    for name in SIGNALS:
+        kind = rng.integers(3)
+        if kind == 0:
+            trace[name] = [float(rng.choice(LITERALS))] * n
+        elif kind == 1:
+            trace[name] = rng.choice(LITERALS, size=n).tolist()
+        else:
+            trace[name] = (np.cumsum(rng.normal(0, 1, n)) / 3).tolist()
+    return text, period, trace
+
+
+@settings(max_examples=150, **SETTINGS)
+@given(long_case())
 def test_numpy_matches_rtamt_on_long_traces(example):
-    # Long traces make windows span several blocks of the sliding algorithms.
     _judge_both(*example)
 
 

@@ -205,8 +205,8 @@ def test_syntax_error_on_a_later_line():
     ("x != 1", "!=="),
     ("x - 1 > 0", "parentheses"),
     ("s > 1", "reserved word"),
-    ("(x > 1) and F", "reserved word"),
-    ("(x > 1) foo", "rtamt syntax"),
+    ("(x > 1) and F > 2", "reserved word"),
+    ("(x > 1) foo", "operator"),
     ("x' > 1", "not part of rtamt"),
     ("x.speed > 1", "plain signal names"),
     ("x/y > 1", "spaces"),
@@ -314,6 +314,17 @@ def test_nan_robustness_is_judged_like_rtamt(caplog):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_arithmetic_on_infinite_robustness_raises_no_numpy_warning(backend):
+    # rtamt lets robustness values into arithmetic; inf - inf is NaN and
+    # 1e200 * 1e200 is inf without complaint, and so it must be here.
+    prop = stl.parse("((prev(x > 0)) - (prev(x > 0))) > 0 and (x * x) > 1")
+    rob = prop.compile(1.0, backend).robustness({"x": [1e200, 2.0]})
+    # k=0: prev is +inf, so inf - inf = NaN, and min(NaN, inf) keeps NaN
+    # k=1: (1e200 - 1e200) - 0 = 0 and 2*2 - 1 = 3
+    np.testing.assert_array_equal(rob, [math.nan, 0.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_single_sample_trace(backend):
     # rtamt's own evaluate() raises UnboundLocalError on one sample.
     rob = stl.parse(PARACHUTE).compile(0.1, backend).robustness(
@@ -336,6 +347,7 @@ def test_bound_that_is_not_a_multiple_of_the_period_is_refused():
 
 def test_rtamt_itself_refuses_non_multiple_bounds():
     # The behaviour we replicate (rather than round): rtamt raises.
+    stl._load_rtamt()  # imports antlr4 without its DeprecationWarning
     import rtamt
 
     spec = rtamt.StlDiscreteTimeSpecification()
@@ -449,6 +461,7 @@ class TestTraceErrors:
 # --------------------------------------------------------------------------
 
 def test_rtamt_parses_each_property_once(monkeypatch):
+    stl._load_rtamt()
     from rtamt.spec.abstract_specification import AbstractSpecification
 
     calls = []

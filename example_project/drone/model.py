@@ -45,6 +45,29 @@ def full_components() -> list:
             Telemetry()]
 
 
+def battery_margin(config: dict[str, Any], trace: Any) -> float:
+    """Lowest charge reached minus the critical threshold (< 0: went critical)."""
+    return float(trace.signals["battery"].min()) - float(config["battery_critical"])
+
+
+def altitude_margin(config: dict[str, Any], trace: Any) -> float:
+    """Signed distance of the altitude from the deployment band, where it matters.
+
+    Taken at the first sample with critical battery (at the end of the run if
+    the battery never goes critical): > 0 above max_deploy_alt, < 0 below
+    min_deploy_alt, 0 inside the band, as in the paper's margin-space figure.
+    """
+    battery = trace.signals["battery"]
+    critical = (battery < config["battery_critical"]).nonzero()[0]
+    i = int(critical[0]) if len(critical) else len(battery) - 1
+    altitude = float(trace.signals["altitude"][i])
+    if altitude > config["max_deploy_alt"]:
+        return altitude - float(config["max_deploy_alt"])
+    if altitude < config["min_deploy_alt"]:
+        return altitude - float(config["min_deploy_alt"])
+    return 0.0
+
+
 def build_system(patched: bool | None = None, duration: float = DURATION) -> System:
     """The quadrotor System, flawed, patched or with ``patched`` left to the search."""
     version = {None: "", False: " (flawed emergency controller)",
@@ -57,6 +80,7 @@ def build_system(patched: bool | None = None, duration: float = DURATION) -> Sys
         sample_rate=48.0,
         name="quadrotor",
         description="parachute-class quadrotor on a survey patrol" + version,
+        margins={"battery margin": battery_margin, "altitude margin (m)": altitude_margin},
     )
 
 

@@ -14,34 +14,45 @@ Two components replace parts of the full model when a property needs only
 
 Derivation of VerticalFlight
 ----------------------------
-The full plant, around level hover, with the rotor thrust T and its command
-T_c (the mixer preserves total thrust, row 1 of its allocation matrix)::
+The full model's vertical channel, around level hover, has three states: the
+altitude z, the climb rate v and the rotor speed w (the same on the four
+rotors; at level flight with no torque demand the mixer splits the total
+thrust command T_c evenly, row 1 of its allocation matrix). Written with the
+airframe's own force and motor models (``airframe.Airframe``)::
 
-    z'   = v
-    m v' = T cos(roll) cos(pitch) - m g - c_d v            (c_d = BODY_DRAG)
-    T'   = (T_c - T) / tau_m                               (tau_m = MOTOR_TAU)
+    z' = v
+    v' = (4 KF w^2 cos(roll) cos(pitch) - m g - c_d v) / m     (c_d = BODY_DRAG)
+    w' = (w_c - w) / tau_m,   w_c = sqrt(T_c / (4 KF))          (tau_m = MOTOR_TAU)
 
-The last line is the motor lag w' = (w_c - w) / tau_m linearised through
-T = KF w^2: T' = 2 KF w w' ~= (T_c - T) / tau_m. The attitude states enter
-only through cos(roll) cos(pitch), whose derivative at level flight is zero,
-so at first order the attitude loop is decoupled from the vertical channel
-and residualising it leaves the channel unchanged. In deviations from hover
-(dT = T - m g) the linear model is x = (z, v, dT)::
+``vertical_dynamics`` is this right-hand side, with inputs (T_c, roll,
+pitch). ``vertical_model`` linearises it at hover, x0 = (z0, 0, HOVER_W),
+u0 = (m g, 0, 0), with ``pytest_cpsprop.reduction.linearize`` (central
+differences; hover is checked to be an equilibrium). The Jacobian columns of
+roll and pitch come out zero -- the derivative of cos(roll) cos(pitch) at
+level flight -- so at first order the attitude loop is decoupled from the
+vertical channel and only the T_c input is kept. With w0 = HOVER_W, so that
+4 KF w0^2 = m g, the linear model in deviations from hover is::
 
-        [0    1       0   ]       [0      ]
-    A = [0  -c_d/m   1/m  ]   B = [0      ]    u = T_c - m g
-        [0    0   -1/tau_m]       [1/tau_m]
+        [0    1       0         ]       [0                ]
+    A = [0  -c_d/m   8 KF w0 / m]   B = [0                ]    u = T_c - m g
+        [0    0     -1/tau_m    ]       [1/(8 KF w0 tau_m)]
 
-tau_m = 0.03 s (a closed-loop pole near -27 rad/s) against the altitude
-loop's poles near -0.25 and -2.0 +/- 0.9j rad/s (``closed_loop_poles``,
-mapped from the discrete poles by s = ln(z) / h): the thrust state is fast. Residualising it (singular perturbation: dT' = 0)
-is the static condensation of the fast block, the same Schur complement as
-K~ = Kpp - Kpi Kii^-1 Kip in the paper::
+(``tests/test_example_flight.py`` checks the linearisation against these
+entries.) tau_m = 0.03 s (open-loop pole -1/tau_m = -33 rad/s, a closed-loop
+pole near -27 rad/s) against the altitude loop's poles near -0.25 and
+-2.3 +/- 0.8j rad/s (-0.25 and -2.0 +/- 0.9j once reduced;
+``closed_loop_poles``, mapped from the discrete poles by s = ln(z) / h): the
+rotor state is fast. Residualising it (singular perturbation, w' = 0:
+``pytest_cpsprop.reduction.residualize``) is the static condensation of the
+fast block, the same Schur complement as K~ = Kpp - Kpi Kii^-1 Kip in the
+paper::
 
     A~ = A_ss - A_sf A_ff^-1 A_fs      B~ = B_s - A_sf A_ff^-1 B_f
 
-which gives m v' = (T_c - m g) - c_d v. That continuous model is discretised
-exactly for the zero-order hold of the 48 Hz flight software (matrix
+which gives z' = v, m v' = (T_c - m g) - c_d v: the rotor gain 8 KF w0 and
+its inverse cancel, and what is left is Newton's law with the commanded
+thrust. That continuous model is discretised exactly for the zero-order hold
+of the 48 Hz flight software (``StateSpace.discretize``: the matrix
 exponential of [[A~, B~], [0, 0]] h, h = 1/48 s), and closed with the
 position controller's own vertical law (``flight.VerticalChannel``: the
 POS_KP_Z, VEL_KP_Z, VEL_KI_Z gains and the climb / sink / acceleration
@@ -65,7 +76,9 @@ and during accelerations: a few percent of power in strong wind, which the
 battery integrates), the altitude dips the lateral manoeuvres cause, the
 motor spin-down after a cut, and the horizontal air speed that adds to the
 canopy drag while the vehicle drifts up to wind speed. ``closed_loop_poles``
-compares the closed loop with and without the thrust state.
+compares the closed loop with and without the rotor state;
+``example_project/fidelity.py`` measures the difference against the full
+PyBullet model on the parachute property's signals.
 """
 
 from __future__ import annotations
@@ -75,6 +88,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pytest_cpsprop.errors import ReductionError
+from pytest_cpsprop.reduction import StateSpace, linearize, residualize
 from pytest_cpsprop.system import Component
 
 from . import constants as K
@@ -84,64 +99,61 @@ from .flight import VerticalChannel, vertical_thrust
 CONTROL_DT = 1.0 / K.CONTROL_RATE
 PHYSICS_SUBSTEPS = int(round(K.PHYSICS_RATE / K.CONTROL_RATE))
 
-
-# -- the linear algebra of the derivation --------------------------------------
-def vertical_model() -> tuple[np.ndarray, np.ndarray]:
-    """Linearised full vertical channel: x = (z, v, dT), u = T_c - m g."""
-    m, cd, tau = K.MASS, K.BODY_DRAG, K.MOTOR_TAU
-    a = np.array([[0.0, 1.0, 0.0],
-                  [0.0, -cd / m, 1.0 / m],
-                  [0.0, 0.0, -1.0 / tau]])
-    b = np.array([[0.0], [0.0], [1.0 / tau]])
-    return a, b
+#: states and inputs of the vertical channel, in the order of the matrices
+VERTICAL_STATES = ("z", "v", "w")
+VERTICAL_INPUTS = ("T_c", "roll", "pitch")
 
 
-def residualize(a: np.ndarray, b: np.ndarray, fast: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Freeze the ``fast`` states at their quasi-steady value (x_f' = 0).
+# -- the derivation ----------------------------------------------------------------
+def vertical_dynamics(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Right-hand side of the full vertical channel, x = (z, v, w), u = (T_c, roll, pitch)."""
+    _, v, w = x
+    thrust_cmd, roll, pitch = u
+    lift = 4.0 * K.KF * w * w * math.cos(roll) * math.cos(pitch)
+    w_cmd = math.sqrt(max(thrust_cmd, 0.0) / (4.0 * K.KF))
+    return np.array([v,
+                     (lift - K.MASS * K.GRAVITY - K.BODY_DRAG * v) / K.MASS,
+                     (w_cmd - w) / K.MOTOR_TAU])
 
-    A~ = A_ss - A_sf A_ff^-1 A_fs, B~ = B_s - A_sf A_ff^-1 B_f.
+
+def hover_point(z0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The operating point (x0, u0): level hover at altitude ``z0``."""
+    return (np.array([z0, 0.0, K.HOVER_W]),
+            np.array([K.MASS * K.GRAVITY, 0.0, 0.0]))
+
+
+def linearized_channel() -> StateSpace:
+    """The vertical channel linearised at hover, all three inputs kept."""
+    x0, u0 = hover_point()
+    return linearize(vertical_dynamics, x0, u0, state_names=VERTICAL_STATES,
+                     input_names=VERTICAL_INPUTS, equilibrium_tol=1e-9)
+
+
+def vertical_model() -> StateSpace:
+    """Linearised full vertical channel: x = (z, v, w), u = T_c - m g.
+
+    The attitude inputs are dropped after checking that they do not enter
+    at first order (their Jacobian columns are zero at level hover).
     """
-    n = a.shape[0]
-    slow = [i for i in range(n) if i not in fast]
-    a_ss = a[np.ix_(slow, slow)]
-    a_sf = a[np.ix_(slow, fast)]
-    a_fs = a[np.ix_(fast, slow)]
-    a_ff = a[np.ix_(fast, fast)]
-    a_red = a_ss - a_sf @ np.linalg.solve(a_ff, a_fs)
-    b_red = b[slow] - a_sf @ np.linalg.solve(a_ff, b[fast])
-    return a_red, b_red
+    lin = linearized_channel()
+    attitude = np.abs(lin.B[:, 1:]).max()
+    if attitude > 1e-9:
+        raise ReductionError(f"roll or pitch enters the linearised vertical channel "
+                             f"(|dv'/d angle| up to {attitude:.3g}): it is not "
+                             f"decoupled from the attitude loop at this point")
+    return StateSpace(lin.A, lin.B[:, :1], lin.C, lin.D[:, :1],
+                      state_names=lin.state_names, input_names=("T_c",),
+                      output_names=lin.output_names)
 
 
-def expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Taylor series."""
-    norm = float(np.abs(m).sum(axis=0).max())
-    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
-    x = m / (2.0 ** squarings)
-    result = np.eye(m.shape[0])
-    term = np.eye(m.shape[0])
-    for k in range(1, 20):
-        term = term @ x / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
-
-
-def discretize(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation over ``h`` seconds."""
-    n, p = a.shape[0], b.shape[1]
-    aug = np.zeros((n + p, n + p))
-    aug[:n, :n] = a
-    aug[:n, n:] = b
-    e = expm(aug * h)
-    return e[:n, :n], e[:n, n:]
+def reduced_vertical_model() -> StateSpace:
+    """The (z, v) model: the rotor speed residualised (w' = 0)."""
+    return residualize(vertical_model(), keep=("z", "v"))
 
 
 def reduced_vertical_plant(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """The residualised (z, v) plant, discretised for the control period."""
-    a, b = vertical_model()
-    a_red, b_red = residualize(a, b, fast=[2])
-    return discretize(a_red, b_red, h)
+    return reduced_vertical_model().discretize(h)
 
 
 def closed_loop_poles(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
@@ -149,15 +161,17 @@ def closed_loop_poles(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
 
     The controller state is the climb-rate integral; in the linear region
     e = -POS_KP_Z z - v, integral+ = integral + h e, a = VEL_KP_Z e +
-    VEL_KI_Z integral+, T_c - m g = m a. "full" keeps the thrust lag state,
+    VEL_KI_Z integral+, T_c - m g = m a. "full" keeps the rotor lag state,
     "reduced" is the residualised model VerticalFlight runs.
     """
     kp, kv, ki, m = K.POS_KP_Z, K.VEL_KP_Z, K.VEL_KI_Z, K.MASS
-    a, b = vertical_model()
+    full = vertical_model()
     out = []
-    for ad, bd in (discretize(a, b, h), reduced_vertical_plant(h)):
+    for model in (full, residualize(full, keep=("z", "v"))):
+        ad, bd = model.discretize(h)
         n = ad.shape[0]
-        # controller output as a row over (plant states..., integral)
+        # controller output as a row over (plant states..., integral); the
+        # plant states start with z and v in both models
         gain = np.zeros(n + 1)
         e_row = np.zeros(n + 1)
         e_row[0], e_row[1] = -kp, -1.0

@@ -24,6 +24,8 @@ def test_flawed_controller_withholds_the_parachute():
 
 @pytest.mark.stl(PHI, system="drone_patched", max_examples=300, name="phi (patched)")
 def test_patched_controller_always_deploys(cps_result):
-    assert cps_result.examples >= 300
+    # Every example of the budget ran (300, or N under --cps-campaign=N).
+    assert cps_result.examples == cps_result.budget
+    assert cps_result.budget >= 300 or cps_result.campaign is not None
     assert cps_result.slice.dropped == ["position_ctrl", "attitude_ctrl", "mixer",
                                         "telemetry"]

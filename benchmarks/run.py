@@ -1,0 +1,631 @@
+"""The benchmarks of pytest-cpsprop, in one run (issue 8).
+
+Usage::
+
+    python benchmarks/run.py [--quick] [--json PATH] [--only SECTION ...] [--profile]
+
+Every figure is taken in this one run, on this machine, so ratios compare like
+with like; nothing here is a timed test. The sections (see
+``benchmarks/README.md`` for what each figure means and its target):
+
+``surrogate_vs_full``
+    median wall seconds of one surrogate run (the parachute property's slice,
+    judged) and of one full PyBullet run (judged) on the same configurations
+    of the flawed example drone, and their ratio.
+``stl_eval``
+    rtamt against the numpy STL engine (``benchmarks/stl_eval.measure``).
+``time_to_confirmed_s``
+    wall time of ``Checker.check()`` on the example's flawed parachute test
+    (search, shrink, escalation) until a confirmed counterexample.
+``search_vs_random``
+    examples to the first violation: the plugin's guided search against
+    uniform sampling, on the parachute bug and on a planted narrow band
+    (``benchmarks/planted.py``).
+``agreement``
+    surrogate and full verdicts on a fixed sample of the example's space.
+``plugin_overhead``
+    ``pytest --collect-only -q`` on 200 ordinary tests, with and without the
+    plugin.
+
+``--quick`` uses smaller samples (the same seeds, prefixes of the same
+lists) so that the whole run takes well under two minutes on two cores.
+``--profile`` adds a ``profiles`` section: cProfile of one surrogate run, one
+full run, one ``check()`` and one guided search on the planted band.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import pstats
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "example_project"))
+sys.path.insert(0, str(HERE))
+
+PHI = ("always((battery < battery_critical and altitude > 1.0) "
+       "implies eventually[0:2](deployed > 0.5))")
+#: The example's flawed test, as pytest names it: its per-test seed is then the
+#: one ``pytest example_project --cps-seed=N`` uses.
+FLAWED_NODEID = ("tests/test_parachute.py::"
+                 "test_flawed_controller_withholds_the_parachute")
+FLAWED_MAX_EXAMPLES = 300   # the marker's budget in example_project/tests
+
+TARGETS = {
+    "surrogate_vs_full": (">=", 200.0),
+    "time_to_confirmed_s": ("<=", 5.0),
+    "search_vs_random.planted": ("<=", 0.2),
+    "plugin_overhead": ("<=", 1.05),
+}
+
+#: Sizes of the two profiles; the seeds are the same in both.
+PROFILES = {
+    "full": dict(svf_configs=30, stl_repeats=7, ttc_seeds=9, search_seeds=40,
+                 search_cap=2000, agreement_configs=200, overhead_runs=11),
+    "quick": dict(svf_configs=8, stl_repeats=3, ttc_seeds=3, search_seeds=20,
+                  search_cap=2000, agreement_configs=100, overhead_runs=5),
+}
+SVF_SEED = 2031           # configurations of surrogate_vs_full
+AGREEMENT_SEED = 2032     # configurations of agreement
+STL_TRACE_SEED = 0        # stl_eval.parachute_trace's default seed
+SUITE_TESTS = 200         # plugin_overhead's generated suite
+
+
+# -- the machine ---------------------------------------------------------------
+def machine() -> dict[str, Any]:
+    from importlib import metadata
+
+    versions = {}
+    for name in ("numpy", "hypothesis", "rtamt", "pybullet", "pytest", "pytest-cpsprop"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count()
+    return {
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "cpu": _cpu_model(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "implementation": platform.python_implementation(),
+        "packages": versions,
+        "git": _git_revision(),
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _git_revision() -> str | None:
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=ROOT, capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (head + ("+uncommitted changes" if dirty else "")) or None
+
+
+# -- building checkers outside pytest -----------------------------------------
+def make_settings(store: Path, **overrides: Any):
+    """Settings as pytest would resolve them with no option given.
+
+    Built from the option table, so an option added to the plugin gets its
+    default here without this file changing.
+    """
+    from pytest_cpsprop.options import OPTIONS, Settings
+
+    values = {opt.ini[len("cps_"):]: opt.default for opt in OPTIONS}
+    values.update(store=Path(store), report=None)
+    values.update(overrides)
+    names = {f.name for f in dataclasses.fields(Settings)}
+    return Settings(**{k: v for k, v in values.items() if k in names})
+
+
+def make_checker(system, prop: str, store: Path, *, nodeid: str = "benchmark",
+                 max_examples: int | None = None, seed: int = 0, name: str | None = None):
+    from pytest_cpsprop.check import Checker
+    from pytest_cpsprop.marker import StlSpec
+    from pytest_cpsprop.store import Store
+
+    spec = StlSpec(prop, "benchmark", max_examples=max_examples, name=name)
+    return Checker(nodeid=nodeid, spec=spec, system=system,
+                   settings=make_settings(store, seed=seed), store=Store(store))
+
+
+def drone(patched: bool | None):
+    from drone.model import build_system
+
+    return build_system(patched=patched)
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    started = time.perf_counter()
+    value = fn()
+    return time.perf_counter() - started, value
+
+
+def _median(xs):
+    return statistics.median(xs) if xs else None
+
+
+# -- surrogate_vs_full -----------------------------------------------------------
+def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
+    ch = make_checker(drone(False), PHI, store)
+    space = ch.system.space
+    rng = random.Random(SVF_SEED)
+    configs = [space.sample(rng) for _ in range(n_configs)]
+    # Warm-up (imports, the first PyBullet client, numpy's first calls): not counted.
+    warm_s, _ = _timed(lambda: ch.judge_surrogate(configs[0]))
+    warm_f, _ = _timed(lambda: ch.oracle.judge(ch.run_full(configs[0])))
+    rows = []
+    for c in configs:
+        ts, s = _timed(lambda: ch.judge_surrogate(c))
+        trace = ch.run_surrogate(c)
+        tj, _ = _timed(lambda: ch.oracle.judge(trace))
+        tf, f = _timed(lambda: ch.oracle.judge(ch.run_full(c)))
+        rows.append({"surrogate_s": ts, "surrogate_judge_s": tj, "full_s": tf,
+                     "surrogate_robustness": s.robustness, "full_robustness": f.robustness})
+    sur = _median([r["surrogate_s"] for r in rows])
+    full = _median([r["full_s"] for r in rows])
+    op, target = TARGETS["surrogate_vs_full"]
+    ratio = full / sur
+    return {
+        "surrogate_s": sur,
+        "full_s": full,
+        "ratio": ratio,
+        "target": target,
+        "target_met": ratio >= target,
+        "surrogate_judge_s": _median([r["surrogate_judge_s"] for r in rows]),
+        "simulated_s": ch.seconds,
+        "configs": len(configs),
+        "slice": [c.label for c in ch.slice.components],
+        "full_components": [c.label for c in ch.system.components],
+        "warmup_s": {"surrogate": warm_s, "full": warm_f},
+        "runs": rows,
+        "seeds": {"configurations": SVF_SEED},
+        "how": "space.sample(random.Random(seed)) of build_system(patched=False); "
+               "surrogate = Checker.judge_surrogate, full = oracle.judge(run_full); "
+               "one warm-up run of each excluded; medians over the configurations",
+    }
+
+
+# -- stl_eval ----------------------------------------------------------------------
+def stl_eval(repeats: int) -> dict[str, Any]:
+    import stl_eval as bench
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # antlr4 under rtamt
+        row = bench.measure(10_000, repeats)
+    out = {k: float(row[k]) for k in ("rtamt_s", "fast_s", "ratio", "max_abs_diff")}
+    out.update(samples=10_000, repeats=repeats, period=bench.PERIOD,
+               property=bench.PARACHUTE, seeds={"trace": STL_TRACE_SEED},
+               how="benchmarks/stl_eval.measure(10_000, repeats): medians, "
+                   "compilation excluded")
+    return out
+
+
+# -- time_to_confirmed_s -------------------------------------------------------------
+def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
+    from pytest_cpsprop import results as R
+
+    rows = []
+    for seed in seeds:
+        store = store_root / f"ttc-{seed}"       # empty: nothing to replay
+        store.mkdir(parents=True, exist_ok=True)
+        t_build, ch = _timed(lambda: make_checker(
+            drone(False), PHI, store, nodeid=FLAWED_NODEID, seed=seed,
+            max_examples=FLAWED_MAX_EXAMPLES, name="phi (flawed)"))
+        seconds, out = _timed(ch.check)
+        res = out.result
+        full = res.full
+        rows.append({
+            "seed": seed, "seconds": seconds, "checker_build_s": t_build,
+            "confirmed": full is not None and full.verdict == R.CONFIRMED,
+            "full_verdict": full.verdict if full else None,
+            "examples": res.examples,
+            "surrogate_s": ch.surrogate_seconds,
+            "full_s": full.seconds if full else None,
+            "error": res.error,
+        })
+    confirmed = [r["seconds"] for r in rows if r["confirmed"]]
+    median = _median(confirmed)
+    op, target = TARGETS["time_to_confirmed_s"]
+    return {
+        "median_s": median,
+        "target": target,
+        "target_met": median is not None and median <= target and len(confirmed) == len(rows),
+        "confirmed": len(confirmed),
+        "runs": rows,
+        "max_examples": FLAWED_MAX_EXAMPLES,
+        "seeds": seeds,
+        "how": "Checker(nodeid of the example's flawed test, Settings(seed=s)).check() "
+               "on build_system(patched=False) with an empty store; wall time of "
+               "check() (search + shrink + escalation); median over the confirmed runs",
+    }
+
+
+# -- search_vs_random -----------------------------------------------------------------
+class FirstViolation:
+    """Wraps an evaluate callback: counts simulations up to the first violation.
+
+    After the first violation the search only shrinks; from then on every call
+    returns that violation's judgement without simulating, so Hypothesis
+    shrinks to its minimal example in a few cheap steps. That changes nothing
+    before the first violation, which is all that is counted.
+    """
+
+    def __init__(self, judge: Callable) -> None:
+        self.judge = judge
+        self.calls = 0
+        self.first: int | None = None
+        self.hit = None
+
+    def __call__(self, config):
+        if self.hit is not None:
+            return self.hit
+        self.calls += 1
+        judgement = self.judge(config)
+        if judgement.violated:
+            self.first = self.calls
+            self.hit = judgement
+        return judgement
+
+
+def guided(ch, seed: int, cap: int) -> int | None:
+    from pytest_cpsprop.search import Search
+
+    counter = FirstViolation(ch.judge_surrogate)
+    Search(space=ch.system.space, free=ch.slice.params, evaluate=counter, seed=seed,
+           max_examples=cap).falsify()
+    return counter.first
+
+
+def uniform(ch, seed: int, cap: int) -> int | None:
+    space = ch.system.space
+    # What the search holds fixed: the defaults of what the slice does not use.
+    fixed = {n: v for n, v in space.defaults().items() if n not in ch.slice.params}
+    rng = random.Random(seed)
+    for i in range(1, cap + 1):
+        if ch.judge_surrogate(space.sample(rng, fixed=fixed)).violated:
+            return i
+    return None
+
+
+def _compare(ch, seeds: list[int], cap: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, method in (("guided", guided), ("random", uniform)):
+        started = time.perf_counter()
+        firsts = [method(ch, seed, cap) for seed in seeds]
+        counted = [cap if f is None else f for f in firsts]
+        out[name] = {"median": _median(counted), "capped": sum(f is None for f in firsts),
+                     "mean": statistics.fmean(counted), "examples": counted,
+                     "seconds": time.perf_counter() - started}
+    out["ratio"] = out["guided"]["median"] / out["random"]["median"]
+    out["cap"] = cap
+    return out
+
+
+def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
+    import planted
+
+    parachute = make_checker(drone(False), PHI, store / "a")
+    band = make_checker(planted.build_system(), planted.PROPERTY, store / "b")
+    a = _compare(parachute, seeds, cap)
+    a["bug"] = "the example's parachute bug (flawed controller, altitude-gated release)"
+    b = _compare(band, seeds, cap)
+    op, target = TARGETS["search_vs_random.planted"]
+    b.update(bug=f"planted band: gain within {planted.WIDTH / 2} of {planted.CENTER} "
+                 f"in [{planted.GAIN_LOW}, {planted.GAIN_HIGH}]",
+             failure_fraction=planted.FAILURE_FRACTION, target=target,
+             target_met=b["ratio"] <= target)
+    return {
+        "parachute": a,
+        "planted": b,
+        "seeds": seeds,
+        "how": "examples (surrogate simulations) up to and including the first "
+               "violating one; guided = pytest_cpsprop.search.Search(seed=s, "
+               "max_examples=cap).falsify() over the slice's parameters, random = "
+               "space.sample(random.Random(s), fixed=defaults of the rest); runs that "
+               "find nothing count as the cap; ratio = guided median / random median",
+    }
+
+
+# -- agreement -------------------------------------------------------------------------
+def agreement(n_configs: int, store: Path) -> dict[str, Any]:
+    ch = make_checker(drone(None), PHI, store)
+    space = ch.system.space
+    rng = random.Random(AGREEMENT_SEED)
+    half = n_configs // 2
+    configs = [space.sample(rng, boundary=0.5) for _ in range(half)]
+    configs += [space.sample(rng) for _ in range(n_configs - half)]
+    agree, judged, disagreements, faults, violated = 0, 0, [], [], 0
+    started = time.perf_counter()
+    for c in configs:
+        s = ch.judge_surrogate(c)
+        try:
+            f = ch.oracle.judge(ch.run_full(c))
+        except Exception as exc:  # a full-model fault is not a verdict
+            faults.append({"config": c, "error": f"{type(exc).__name__}: {exc}"})
+            continue
+        judged += 1
+        violated += f.violated
+        if s.violated == f.violated:
+            agree += 1
+        else:
+            disagreements.append({"config": c, "surrogate_robustness": s.robustness,
+                                  "full_robustness": f.robustness})
+    return {
+        "configs": judged,
+        "agree": agree,
+        "rate": agree / judged if judged else None,
+        "disagreements": disagreements,
+        "faults": faults,
+        "full_violations": violated,
+        "sampled": {"boundary": half, "uniform": n_configs - half},
+        "seconds": time.perf_counter() - started,
+        "seeds": {"configurations": AGREEMENT_SEED},
+        "how": "build_system() (patched free); space.sample(rng, boundary=0.5) for "
+               "the first half, space.sample(rng) for the rest, one random.Random(seed); "
+               "surrogate verdict of judge_surrogate vs oracle.judge(run_full)",
+    }
+
+
+# -- plugin_overhead -------------------------------------------------------------------
+def _write_suite(root: Path, n_tests: int) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "pytest.ini").write_text("[pytest]\n", encoding="utf-8")
+    per_file = 20
+    for f in range(math.ceil(n_tests / per_file)):
+        body = []
+        for i in range(f * per_file, min(n_tests, (f + 1) * per_file)):
+            body.append(f"def test_ordinary_{i}():\n    assert {i} + 1 == {i + 1}\n")
+        (root / f"test_generated_{f:02d}.py").write_text("\n\n".join(body),
+                                                         encoding="utf-8")
+
+
+def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
+    suite = root / "suite"
+    _write_suite(suite, SUITE_TESTS)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTEST_ADDOPTS", "PYTEST_PLUGINS", "PYTEST_DISABLE_PLUGIN_AUTOLOAD")}
+    base = [sys.executable, "-m", "pytest", "--collect-only", "-q"]
+    commands = {"with": base, "without": base + ["-p", "no:cpsprop"]}
+
+    def once(cmd):
+        started = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=suite, env=env, capture_output=True, text=True,
+                              timeout=120)
+        seconds = time.perf_counter() - started
+        if proc.returncode != 0 or f"{SUITE_TESTS} tests collected" not in proc.stdout:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
+                               f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        return seconds
+
+    for cmd in commands.values():  # warm-up: bytecode caches, page cache
+        once(cmd)
+    times: dict[str, list[float]] = {"with": [], "without": []}
+    for i in range(runs):  # interleaved, alternating which goes first
+        order = ("with", "without") if i % 2 == 0 else ("without", "with")
+        for name in order:
+            times[name].append(once(commands[name]))
+    with_s, without_s = _median(times["with"]), _median(times["without"])
+    op, target = TARGETS["plugin_overhead"]
+    return {
+        "with_s": with_s,
+        "without_s": without_s,
+        "ratio": with_s / without_s,
+        "target": target,
+        "target_met": with_s / without_s <= target,
+        "tests": SUITE_TESTS,
+        "runs": runs,
+        "times": times,
+        "command": "python -m pytest --collect-only -q [-p no:cpsprop]",
+        "seeds": {},
+        "how": "a generated suite of ordinary tests in a temporary directory with its "
+               "own pytest.ini; one warm-up run each, then interleaved subprocess runs; "
+               "medians of the wall times",
+    }
+
+
+# -- profiles (--profile) ------------------------------------------------------------
+def _top(profile: cProfile.Profile, n: int = 15) -> list[dict[str, Any]]:
+    stats = pstats.Stats(profile)
+    rows = []
+    for (file, line, fn), (cc, nc, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
+        rows.append({"function": f"{Path(file).name}:{line}({fn})", "calls": nc,
+                     "tottime": tt, "cumtime": ct})
+    rows.sort(key=lambda r: r["tottime"], reverse=True)
+    return rows[:n]
+
+
+def profiles(store: Path) -> dict[str, Any]:
+    import planted
+
+    ch = make_checker(drone(False), PHI, store / "p")
+    config = ch.system.space.sample(random.Random(SVF_SEED))
+    ch.judge_surrogate(config)
+    ch.oracle.judge(ch.run_full(config))
+    out = {}
+    for name, fn in (("surrogate_run", lambda: ch.judge_surrogate(config)),
+                     ("full_run", lambda: ch.oracle.judge(ch.run_full(config)))):
+        prof = cProfile.Profile()
+        prof.runcall(fn)
+        out[name] = _top(prof)
+    store_c = store / "pc"
+    store_c.mkdir(parents=True, exist_ok=True)
+    checker = make_checker(drone(False), PHI, store_c, nodeid=FLAWED_NODEID,
+                           max_examples=FLAWED_MAX_EXAMPLES)
+    prof = cProfile.Profile()
+    prof.runcall(checker.check)
+    out["check"] = _top(prof)
+    band = make_checker(planted.build_system(), planted.PROPERTY, store / "pb")
+    prof = cProfile.Profile()
+    prof.runcall(lambda: guided(band, 0, 2000))
+    out["guided_search_planted"] = _top(prof)
+    return out
+
+
+# -- the run ---------------------------------------------------------------------------
+SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
+            "agreement", "plugin_overhead")
+
+
+def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> dict[str, Any]:
+    size = PROFILES["quick" if quick else "full"]
+    info = machine()
+    started = time.perf_counter()
+    report: dict[str, Any] = {
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": " ".join(["python", "benchmarks/run.py", *sys.argv[1:]]),
+        "profile": "quick" if quick else "full",
+        "sizes": size,
+        "machine": info,
+    }
+    with tempfile.TemporaryDirectory(prefix="cpsprop-bench-") as tmp:
+        tmp = Path(tmp)
+        jobs = {
+            "surrogate_vs_full": lambda: surrogate_vs_full(size["svf_configs"], tmp / "svf"),
+            "stl_eval": lambda: stl_eval(size["stl_repeats"]),
+            "time_to_confirmed_s": lambda: time_to_confirmed(
+                list(range(size["ttc_seeds"])), tmp / "ttc"),
+            "search_vs_random": lambda: search_vs_random(
+                list(range(size["search_seeds"])), size["search_cap"], tmp / "svr"),
+            "agreement": lambda: agreement(size["agreement_configs"], tmp / "agr"),
+            "plugin_overhead": lambda: plugin_overhead(size["overhead_runs"], tmp / "ovh"),
+        }
+        for name in SECTIONS:
+            if only and name not in only:
+                continue
+            print(f"[{name}] ...", file=sys.stderr, flush=True)
+            seconds, section = _timed(jobs[name])
+            section["machine"] = info
+            section["section_seconds"] = seconds
+            report[name] = section
+        if profile:
+            print("[profiles] ...", file=sys.stderr, flush=True)
+            report["profiles"] = profiles(tmp / "prof")
+    report["total_seconds"] = time.perf_counter() - started
+    return report
+
+
+def _fmt(x: Any, digits: int = 4) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        return f"{x:.{digits}g}"
+    return str(x)
+
+
+def _mark(section: dict[str, Any]) -> str:
+    met = section.get("target_met")
+    return "" if met is None else ("  [target met]" if met else "  [TARGET MISSED]")
+
+
+def summary(report: dict[str, Any]) -> str:
+    m = report["machine"]
+    lines = [f"pytest-cpsprop benchmarks ({report['profile']}), {report['date']}",
+             f"machine: {m['cores']} cores ({m['cpu']}), Python {m['python']}, "
+             f"{m['platform']}",
+             "packages: " + ", ".join(f"{k} {v}" for k, v in m["packages"].items()),
+             f"git: {m['git']}", ""]
+    s = report.get("surrogate_vs_full")
+    if s:
+        lines.append(f"surrogate_vs_full   surrogate {_fmt(s['surrogate_s'])} s, full "
+                     f"{_fmt(s['full_s'])} s per run ({s['configs']} configs, "
+                     f"{s['simulated_s']:.1f} s simulated): ratio {s['ratio']:.1f} "
+                     f"(target >= {s['target']:g}){_mark(s)}")
+    s = report.get("stl_eval")
+    if s:
+        lines.append(f"stl_eval            rtamt {_fmt(s['rtamt_s'])} s, numpy "
+                     f"{_fmt(s['fast_s'])} s on {s['samples']} samples: ratio "
+                     f"{s['ratio']:.0f}, max |diff| {_fmt(s['max_abs_diff'])}")
+    s = report.get("time_to_confirmed_s")
+    if s:
+        lines.append(f"time_to_confirmed_s median {_fmt(s['median_s'])} s over seeds "
+                     f"{s['seeds']} ({s['confirmed']}/{len(s['runs'])} confirmed; "
+                     f"target <= {s['target']:g} s){_mark(s)}")
+    s = report.get("search_vs_random")
+    if s:
+        for key in ("parachute", "planted"):
+            b = s[key]
+            lines.append(f"search_vs_random    {key:<9} guided median {_fmt(b['guided']['median'])}"
+                         f" ({b['guided']['capped']} capped), random median "
+                         f"{_fmt(b['random']['median'])} ({b['random']['capped']} capped), "
+                         f"cap {b['cap']}, {len(s['seeds'])} seeds: ratio {b['ratio']:.2f}"
+                         + (f" (target <= {b['target']:g}){_mark(b)}" if "target" in b else ""))
+    s = report.get("agreement")
+    if s:
+        lines.append(f"agreement           {s['agree']}/{s['configs']} agree (rate "
+                     f"{_fmt(s['rate'])}), {s['full_violations']} full-model violations, "
+                     f"{len(s['faults'])} faults")
+        for d in s["disagreements"]:
+            lines.append(f"    disagreement: surrogate {d['surrogate_robustness']:.4g} vs "
+                         f"full {d['full_robustness']:.4g} at {d['config']}")
+    s = report.get("plugin_overhead")
+    if s:
+        lines.append(f"plugin_overhead     collect {s['tests']} tests: with {_fmt(s['with_s'])} s,"
+                     f" without {_fmt(s['without_s'])} s (median of {s['runs']}): ratio "
+                     f"{s['ratio']:.3f} (target <= {s['target']:g}){_mark(s)}")
+    for name, rows in report.get("profiles", {}).items():
+        lines += ["", f"profile {name} (top by own time):"]
+        lines += [f"    {r['tottime']:8.4f} s own {r['cumtime']:8.4f} s cum {r['calls']:>8} "
+                  f"{r['function']}" for r in rows[:10]]
+    lines += ["", f"total {report['total_seconds']:.1f} s"]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="smaller samples (under two minutes on two cores)")
+    parser.add_argument("--json", type=Path, metavar="PATH",
+                        help="write the results as one JSON object to PATH")
+    parser.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
+                        help=f"run only these sections ({', '.join(SECTIONS)})")
+    parser.add_argument("--profile", action="store_true",
+                        help="add cProfile tables of the expensive steps")
+    args = parser.parse_args(argv)
+    report = run(args.quick, args.only, args.profile)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2, default=str) + "\n",
+                             encoding="utf-8")
+    print(summary(report))
+    if args.json:
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,77 @@
+"""How far a system's surrogate is from its full model, on one configuration.
+
+The plugin trusts a surrogate verdict only as far as the surrogate follows
+the full model on the signals the property reads. :func:`fidelity` measures
+that for one configuration: it runs the system twice -- the property slice
+(with the reduced stand-ins it takes) and every component at full fidelity --
+for the same length and at the same sample rate the plugin uses, and compares
+the two traces with :func:`pytest_cpsprop.reduction.compare_traces`.
+
+numpy is imported when the function runs, not when this module is imported.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .reduction import FidelityReport
+    from .system import System
+
+__all__ = ["fidelity"]
+
+
+def fidelity(system: "System", config: Mapping[str, Any], spec: Any,
+             signals: Sequence[str] | None = None, seconds: float | None = None, *,
+             timeout: float | None = None) -> "FidelityReport":
+    """Compare the surrogate of ``spec`` with the full model of ``system`` on ``config``.
+
+    ``config`` is completed with the space's defaults and checked against the
+    space, as for a test. ``spec`` is the property (STL text or a parsed
+    property): it decides the slice, hence which components the surrogate
+    runs. ``signals`` are the signals to compare; by default the property's
+    own. ``seconds`` is the simulated time of both runs; by default the
+    length the plugin judges the property on (the mission ``duration`` plus
+    the property's future horizon plus one sample). ``timeout`` bounds the
+    wall time of the full-model run (a :class:`SimulationTimeout` past it).
+
+    Both runs go through :func:`pytest_cpsprop.system.run` at the system's
+    ``sample_rate``. The full model is the reference, the surrogate the
+    candidate: each error is surrogate minus full model. The report's notes
+    say what ran and how long each run took.
+
+    Example::
+
+        report = fidelity(system, {"cruise_alt": 40.0}, PHI,
+                          signals=["altitude", "battery", "deployed"])
+        print(report)                       # one row per signal
+        report["altitude"].max_abs_error    # metres
+        report["altitude"].time_of_max      # seconds into the run
+
+    A signal the surrogate does not write (its component was dropped from the
+    slice) is a :class:`~pytest_cpsprop.errors.ReductionError` naming it.
+    """
+    from dataclasses import replace
+
+    from .reduction import compare_traces
+    from .system import FULL, SURROGATE, _run_length, run
+
+    cut = system.slice(spec)
+    if signals is None:
+        signals = cut.property_signals
+    elif isinstance(signals, str):
+        signals = [signals]
+    if seconds is None:
+        seconds = _run_length(system, spec)
+    complete = system.space.complete(config)
+    rate = float(system.sample_rate)
+    full = run(system.components, complete, seconds=seconds, sample_rate=rate,
+               fidelity=FULL, timeout=timeout)
+    surrogate = run(cut.components, complete, seconds=seconds, sample_rate=rate,
+                    fidelity=SURROGATE)
+    report = compare_traces(full.signals, surrogate.signals, list(signals), system.period)
+    ran = (f"reference: full model, {len(full.components)} components, "
+           f"{full.seconds:.2f} s wall for {seconds:g} s simulated",
+           f"candidate: surrogate, {len(surrogate.components)} components "
+           f"({', '.join(surrogate.components)}), {surrogate.seconds:.2f} s wall")
+    return replace(report, notes=report.notes + ran)
