@@ -19,7 +19,11 @@ time but never its minimum, so the failure region is exactly the band:
 ``FAILURE_FRACTION`` of the space, whatever they are.
 
 The band's centre is an arbitrary-looking number on purpose: a search that
-favours round values or the ends of ranges cannot stumble on it.
+favours round values or the ends of ranges cannot stumble on it. It is also
+written as a ratio of integers, not as a float literal: Hypothesis draws
+about 5 % of its floats from the float literals of the user's own modules
+(``hypothesis.internal.constants_ast``), and a literal ``CENTER`` here would
+hand the guided search the answer.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from pytest_cpsprop import Choice, Component, Float, Space, System
 PROPERTY = "always(clearance > 0)"
 
 GAIN_LOW, GAIN_HIGH = 0.0, 10.0
-CENTER = 6.1734          # centre of the resonance band (gain units)
+CENTER = 61734 / 10000   # centre of the resonance band (gain units); see above
 WIDTH = 0.05             # width of the band: 0.5 % of [GAIN_LOW, GAIN_HIGH]
 FAILURE_FRACTION = WIDTH / (GAIN_HIGH - GAIN_LOW)
 DURATION = 2.0           # s

@@ -111,7 +111,16 @@ def machine() -> dict[str, Any]:
         "implementation": platform.python_implementation(),
         "packages": versions,
         "git": _git_revision(),
+        "load_average_at_start": _load(),
     }
+
+
+def _load() -> list[float] | None:
+    """1, 5 and 15 minute load averages: other work on the machine skews timings."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
 
 
 def _cpu_model() -> str:
@@ -134,6 +143,41 @@ def _git_revision() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return (head + ("+uncommitted changes" if dirty else "")) or None
+
+
+# -- imports ---------------------------------------------------------------------
+def preload() -> None:
+    """Import every local module the run uses before any section starts.
+
+    Hypothesis draws some values from the literals of "local" modules (not in
+    site-packages) loaded at the time (``hypothesis.internal.constants_ast``),
+    so the guided search depends on what is imported. Loading everything
+    first makes each section's figures the same with or without ``--only``.
+    """
+    import importlib
+    import pkgutil
+
+    import pytest_cpsprop
+
+    for info in pkgutil.iter_modules(pytest_cpsprop.__path__):
+        try:
+            importlib.import_module(f"pytest_cpsprop.{info.name}")
+        except ImportError:  # an optional extra (matplotlib...) is missing
+            pass
+    import drone.model  # noqa: F401
+    import planted  # noqa: F401
+    import stl_eval  # noqa: F401
+
+
+def local_float_constants(low: float, high: float) -> dict[str, Any] | None:
+    """Float literals Hypothesis may draw from local modules, inside [low, high]."""
+    try:
+        from hypothesis.internal.conjecture.providers import _get_local_constants
+    except ImportError:  # a Hypothesis without local constants
+        return None
+    floats = sorted(float(x) for x in _get_local_constants().floats)
+    return {"local_floats": len(floats),
+            "inside": [x for x in floats if low <= x <= high]}
 
 
 # -- building checkers outside pytest -----------------------------------------
@@ -345,6 +389,9 @@ def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
     a["bug"] = "the example's parachute bug (flawed controller, altitude-gated release)"
     b = _compare(band, seeds, cap)
     op, target = TARGETS["search_vs_random.planted"]
+    hidden = local_float_constants(planted.CENTER - planted.WIDTH / 2,
+                                   planted.CENTER + planted.WIDTH / 2)
+    b.update(hypothesis_local_constants_in_band=hidden)
     b.update(bug=f"planted band: gain within {planted.WIDTH / 2} of {planted.CENTER} "
                  f"in [{planted.GAIN_LOW}, {planted.GAIN_HIGH}]",
              failure_fraction=planted.FAILURE_FRACTION, target=target,
@@ -362,37 +409,60 @@ def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
 
 
 # -- agreement -------------------------------------------------------------------------
-def agreement(n_configs: int, store: Path) -> dict[str, Any]:
-    ch = make_checker(drone(None), PHI, store)
-    space = ch.system.space
+def _agreement_rows(configs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Both verdicts on each configuration (runs in a worker process)."""
+    with tempfile.TemporaryDirectory(prefix="cpsprop-agree-") as tmp:
+        ch = make_checker(drone(None), PHI, Path(tmp))
+        rows = []
+        for c in configs:
+            s = ch.judge_surrogate(c)
+            row = {"config": c, "surrogate_robustness": s.robustness,
+                   "surrogate_violated": s.violated}
+            try:
+                f = ch.oracle.judge(ch.run_full(c))
+            except Exception as exc:  # a full-model fault is not a verdict
+                row["error"] = f"{type(exc).__name__}: {exc}"
+            else:
+                row.update(full_robustness=f.robustness, full_violated=f.violated)
+            rows.append(row)
+        return rows
+
+
+def agreement(n_configs: int, workers: int) -> dict[str, Any]:
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    space = drone(None).space
     rng = random.Random(AGREEMENT_SEED)
     half = n_configs // 2
     configs = [space.sample(rng, boundary=0.5) for _ in range(half)]
     configs += [space.sample(rng) for _ in range(n_configs - half)]
-    agree, judged, disagreements, faults, violated = 0, 0, [], [], 0
     started = time.perf_counter()
-    for c in configs:
-        s = ch.judge_surrogate(c)
-        try:
-            f = ch.oracle.judge(ch.run_full(c))
-        except Exception as exc:  # a full-model fault is not a verdict
-            faults.append({"config": c, "error": f"{type(exc).__name__}: {exc}"})
-            continue
-        judged += 1
-        violated += f.violated
-        if s.violated == f.violated:
-            agree += 1
-        else:
-            disagreements.append({"config": c, "surrogate_robustness": s.robustness,
-                                  "full_robustness": f.robustness})
+    if workers > 1:  # nothing is timed here: use the cores
+        chunks = [configs[i::workers] for i in range(workers)]
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            parts = list(pool.map(_agreement_rows, chunks))
+        rows = [parts[i % workers][i // workers] for i in range(len(configs))]
+    else:
+        rows = _agreement_rows(configs)
+    judged = [r for r in rows if "error" not in r]
+    agree = sum(r["surrogate_violated"] == r["full_violated"] for r in judged)
     return {
-        "configs": judged,
+        "configs": len(judged),
         "agree": agree,
-        "rate": agree / judged if judged else None,
-        "disagreements": disagreements,
-        "faults": faults,
-        "full_violations": violated,
+        "rate": agree / len(judged) if judged else None,
+        "disagreements": [{k: r[k] for k in ("config", "surrogate_robustness",
+                                             "full_robustness")}
+                          for r in judged if r["surrogate_violated"] != r["full_violated"]],
+        "faults": [{"config": r["config"], "error": r["error"]}
+                   for r in rows if "error" in r],
+        "full_violations": sum(r["full_violated"] for r in judged),
+        "surrogate_violations": sum(r["surrogate_violated"] for r in judged),
+        "closest_margin": min((min(abs(r["surrogate_robustness"]), abs(r["full_robustness"]))
+                               for r in judged), default=None),
         "sampled": {"boundary": half, "uniform": n_configs - half},
+        "workers": workers,
         "seconds": time.perf_counter() - started,
         "seeds": {"configurations": AGREEMENT_SEED},
         "how": "build_system() (patched free); space.sample(rng, boundary=0.5) for "
@@ -440,6 +510,7 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
         for name in order:
             times[name].append(once(commands[name]))
     with_s, without_s = _median(times["with"]), _median(times["without"])
+    best = min(times["with"]) / min(times["without"])
     op, target = TARGETS["plugin_overhead"]
     return {
         "with_s": with_s,
@@ -447,6 +518,7 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
         "ratio": with_s / without_s,
         "target": target,
         "target_met": with_s / without_s <= target,
+        "ratio_of_minima": best,
         "tests": SUITE_TESTS,
         "runs": runs,
         "times": times,
@@ -504,6 +576,7 @@ SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_r
 def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> dict[str, Any]:
     size = PROFILES["quick" if quick else "full"]
     info = machine()
+    preload()
     started = time.perf_counter()
     report: dict[str, Any] = {
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -521,7 +594,8 @@ def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> di
                 list(range(size["ttc_seeds"])), tmp / "ttc"),
             "search_vs_random": lambda: search_vs_random(
                 list(range(size["search_seeds"])), size["search_cap"], tmp / "svr"),
-            "agreement": lambda: agreement(size["agreement_configs"], tmp / "agr"),
+            "agreement": lambda: agreement(size["agreement_configs"],
+                                           min(2, info["usable_cores"] or 1)),
             "plugin_overhead": lambda: plugin_overhead(size["overhead_runs"], tmp / "ovh"),
         }
         for name in SECTIONS:
@@ -536,6 +610,7 @@ def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> di
             print("[profiles] ...", file=sys.stderr, flush=True)
             report["profiles"] = profiles(tmp / "prof")
     report["total_seconds"] = time.perf_counter() - started
+    report["load_average_at_end"] = _load()
     return report
 
 
@@ -558,7 +633,7 @@ def summary(report: dict[str, Any]) -> str:
              f"machine: {m['cores']} cores ({m['cpu']}), Python {m['python']}, "
              f"{m['platform']}",
              "packages: " + ", ".join(f"{k} {v}" for k, v in m["packages"].items()),
-             f"git: {m['git']}", ""]
+             f"git: {m['git']}; load average at start {m['load_average_at_start']}", ""]
     s = report.get("surrogate_vs_full")
     if s:
         lines.append(f"surrogate_vs_full   surrogate {_fmt(s['surrogate_s'])} s, full "
@@ -601,7 +676,8 @@ def summary(report: dict[str, Any]) -> str:
         lines += ["", f"profile {name} (top by own time):"]
         lines += [f"    {r['tottime']:8.4f} s own {r['cumtime']:8.4f} s cum {r['calls']:>8} "
                   f"{r['function']}" for r in rows[:10]]
-    lines += ["", f"total {report['total_seconds']:.1f} s"]
+    lines += ["", f"total {report['total_seconds']:.1f} s; load average at end "
+                  f"{report.get('load_average_at_end')}"]
     return "\n".join(lines)
 
 

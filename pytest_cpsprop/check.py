@@ -69,7 +69,7 @@ class Checker:
         self.notes: list[str] = []
         self.last_full_trace = None
         self.result = R.CpsResult(
-            nodeid=nodeid, property=spec.property, system=system.name,
+            nodeid=nodeid, property=spec.property, name=spec.name, system=system.name,
             slice=R.SliceInfo.from_slice(self.slice), seed=settings.seed,
             test_seed=self.seed,
             backend=self.oracle.backend, profile=settings.profile)
@@ -118,7 +118,7 @@ class Checker:
                 cex = self._search(out)
             if cex is not None:
                 self._escalate(cex, out, interrupted=out.interrupted)
-            elif self.settings.full:
+            elif self.settings.full and not res.violated:
                 self._conform(out)
         except (SimulationError, CpsError) as exc:
             res.error = str(exc)
@@ -192,26 +192,31 @@ class Checker:
         return search.outcome.best_config, search.outcome.best_robustness
 
     def _escalate(self, cex: dict[str, Any], out: Checked, interrupted: bool = False) -> None:
-        from .escalation import escalate
-
         res = self.result
         res.counterexample = dict(cex)
-        if interrupted:
-            res.full = R.Verdict(R.SKIPPED, reason="interrupted (Ctrl-C)")
-        elif self.settings.no_escalate:
-            res.full = R.Verdict(R.SKIPPED, reason="--cps-no-escalate")
-        elif not self.spec.escalate:
-            res.full = R.Verdict(R.SKIPPED, reason="escalate=False on the marker")
-        else:
-            res.full = escalate(self.run_full, self.oracle.judge, cex, self.timeout)
+        res.full = self._full_verdict(cex, interrupted)
         if self.settings.artifacts is not None:
             self._write_artifacts(cex)
+        out.entries.append(self._entry(cex, res.surrogate.robustness, res.full))
+
+    def _full_verdict(self, cex: Mapping[str, Any], interrupted: bool = False) -> R.Verdict:
+        from .escalation import escalate
+
+        if interrupted:
+            return R.Verdict(R.SKIPPED, reason="interrupted (Ctrl-C)")
+        if self.settings.no_escalate:
+            return R.Verdict(R.SKIPPED, reason="--cps-no-escalate")
+        if not self.spec.escalate:
+            return R.Verdict(R.SKIPPED, reason="escalate=False on the marker")
+        return escalate(self.run_full, self.oracle.judge, cex, self.timeout)
+
+    def _entry(self, cex: Mapping[str, Any], surrogate: float | None,
+               full: R.Verdict) -> dict[str, Any]:
         kind = {R.CONFIRMED: S.CONFIRMED, R.NOT_REPRODUCED: S.MISMATCH,
-                R.SKIPPED: S.SURROGATE_ONLY}.get(res.full.verdict, S.FULL_FAULT)
-        out.entries.append(S.new_entry(
-            self.spec.property, cex, kind, surrogate=res.surrogate.robustness,
-            full=res.full.verdict, full_robustness=res.full.robustness,
-            reason=res.full.reason))
+                R.SKIPPED: S.SURROGATE_ONLY}.get(full.verdict, S.FULL_FAULT)
+        return S.new_entry(self.spec.property, cex, kind, surrogate=surrogate,
+                           full=full.verdict, full_robustness=full.robustness,
+                           reason=full.reason)
 
     def conformance_configs(self, n: int) -> list[dict[str, Any]]:
         """Boundary-biased and uniform configurations of the whole space.
@@ -290,10 +295,28 @@ class Checker:
         if not distinct:
             res.surrogate = R.Verdict(R.SATISFIED, robustness=outcome.best_robustness)
             return None
-        config, rho = min(distinct, key=lambda v: v[1])
+        # Every distinct violation goes to the full model and into the store, so
+        # a crashing or hanging full model loses none of them.
+        judged = []
+        for config, rho in sorted(distinct, key=lambda v: v[1]):
+            full = self._full_verdict(config, out.interrupted)
+            out.entries.append(self._entry(config, rho, full))
+            judged.append((config, rho, full))
+        res.distinct = [{"config": c, "robustness": r, "full": f.verdict,
+                         "reason": f.reason} for c, r, f in judged]
+        confirmed = [j for j in judged if j[2].verdict == R.CONFIRMED]
+        config, rho, full = (confirmed or judged)[0]
         res.surrogate = R.Verdict(R.VIOLATED, robustness=rho,
                                   reason=f"worst of {len(distinct)} distinct violations")
-        return config
+        res.counterexample, res.full = dict(config), full
+        if self.settings.artifacts is not None:
+            if full.verdict != R.SKIPPED:
+                try:  # the trace for the artifacts of the one shown
+                    self.run_full(config)
+                except CpsError:
+                    self.last_full_trace = None
+            self._write_artifacts(config)
+        return None
 
     def _write_campaign(self, points: list[dict[str, Any]]) -> None:
         import csv

@@ -38,6 +38,12 @@ def _num(v: float | None, fmt: str = ".4g") -> str:
     return format(v, fmt)
 
 
+def _secs(seconds: float, unit: bool = True) -> str:
+    """Seconds with three significant digits: 0.00412, 0.271, 12.4."""
+    text = f"{seconds:.3g}" if seconds < 100 else f"{seconds:.0f}"
+    return text + (" s" if unit else "")
+
+
 def config_yaml(config: dict[str, Any], indent: str = "    ") -> str:
     import yaml
 
@@ -63,7 +69,7 @@ def verdict_line(label: str, v: R.Verdict | None) -> str:
         parts.append(f"robustness {_num(v.robustness)}")
     if v.first_violation_s is not None:
         parts.append(f"first violation at t={v.first_violation_s:.2f} s")
-    parts.append(f"({v.seconds:.2f} s)")
+    parts.append(f"({_secs(v.seconds)})")
     line = "  ".join(parts)
     if v.reason:
         line += f"\n  {'':<10} {v.reason}"
@@ -81,7 +87,8 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
         lines.append(verdict_line("surrogate", sur) + f"  [{res.examples} examples]")
     lines.append(verdict_line("full", res.full))
     if res.counterexample is not None:
-        lines.append("  counterexample (shrunk; paste into a replay or the store):")
+        how = "worst of the campaign" if res.campaign else "shrunk"
+        lines.append(f"  counterexample ({how}; YAML to paste into a replay or the store):")
         lines.append(config_yaml(res.counterexample))
     if res.agreement:
         a = res.agreement
@@ -122,8 +129,8 @@ def summary_rows(results: Iterable[R.CpsResult]) -> list[str]:
         agree = "-"
         if r.agreement and r.agreement.get("configs"):
             agree = f"{r.agreement['agree']}/{r.agreement['configs']}"
-        t_sur = f"{r.surrogate.seconds:.2f}" if r.surrogate else "-"
-        t_full = f"{r.full.seconds:.2f}" if r.full else "-"
+        t_sur = _secs(r.surrogate.seconds, unit=False) if r.surrogate else "-"
+        t_full = _secs(r.full.seconds, unit=False) if r.full else "-"
         rows.append(f"{name:<48} {r.examples:>8} {sur:>10} {full:>15} {agree:>7} "
                     f"{t_sur:>7} {t_full:>7}")
     return rows

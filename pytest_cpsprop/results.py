@@ -76,6 +76,7 @@ class CpsResult:
 
     nodeid: str
     property: str
+    name: str | None = None
     system: str = ""
     slice: SliceInfo | None = None
     examples: int = 0

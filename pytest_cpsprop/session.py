@@ -118,14 +118,18 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
     item = request.node
     system = get_system(request, spec)
     store = Store(state.settings.store)
+    progress = _progress(request.config, item.nodeid)
     try:
         checker = Checker(nodeid=item.nodeid, spec=spec, system=system,
-                          settings=state.settings, store=store,
-                          progress=_progress(request.config, item.nodeid))
+                          settings=state.settings, store=store, progress=progress)
     except CpsError as exc:
         raise CheckError(f"{item.nodeid}: {exc}") from None
     try:
-        checked = checker.check()
+        try:
+            checked = checker.check()
+        finally:
+            if progress is not None:
+                progress.finish()
     except KeyboardInterrupt:
         config, rho = checker.best_so_far()
         if config is not None:  # no counterexample is ever lost, even on Ctrl-C
@@ -151,27 +155,44 @@ def failure_for(result: Any) -> PropertyViolation | None:
     return cls(failure_message(result)) if cls else None
 
 
-def _progress(config: pytest.Config, nodeid: str):
-    """Live progress on a terminal; silent under -q, xdist, or a pipe."""
+class _Progress:
+    """Live progress of a long search on a terminal: examples and best robustness.
+
+    Written on one line that is rewritten in place and erased at the end, so
+    the usual progress dots and the final report look as without the plugin.
+    """
+
+    every = 10
+
+    def __init__(self, tr: Any, capman: Any, nodeid: str) -> None:
+        self.tr, self.capman, self.nodeid = tr, capman, nodeid
+        self.shown = False
+
+    def _write(self, text: str) -> None:
+        if self.capman is not None:
+            with self.capman.global_and_fixture_disabled():
+                self.tr.rewrite(text, erase=True)
+        else:
+            self.tr.rewrite(text, erase=True)
+
+    def __call__(self, examples: int, best: float) -> None:
+        if examples % self.every == 0:
+            self.shown = True
+            self._write(f"cpsprop {self.nodeid}: {examples} examples, best robustness "
+                        f"{best:.4g}")
+
+    def finish(self) -> None:
+        if self.shown:
+            self._write("")
+
+
+def _progress(config: pytest.Config, nodeid: str) -> _Progress | None:
+    """Progress only on an interactive terminal, and not under -q or xdist."""
     tr = config.pluginmanager.get_plugin("terminalreporter")
-    capman = config.pluginmanager.get_plugin("capturemanager")
     if tr is None or not getattr(tr, "isatty", False) or config.get_verbosity() < 0 \
             or hasattr(config, "workerinput"):
         return None
-    every = 10
-
-    def show(examples: int, best: float) -> None:
-        if examples % every:
-            return
-        text = f"\r  cpsprop {nodeid}: {examples} examples, best robustness {best:.4g}"
-        if capman is not None:
-            with capman.global_and_fixture_disabled():
-                tr.write(text, flush=True)
-        else:
-            tr.write(text, flush=True)
-
-    return show
-
+    return _Progress(tr, config.pluginmanager.get_plugin("capturemanager"), nodeid)
 
 def record(state: RunState, report: pytest.TestReport, data: dict | None) -> None:
     """Remember outcomes; on the teardown report, keep the result and store entries."""

@@ -1149,7 +1149,7 @@ def _until_window(left, right, width: int):
     p, q = p.reshape(-1, width), q.reshape(-1, width)
 
     within = _clamp_scan(q, np.maximum(p, q))
-    rest_of_block = np.minimum.accumulate(p, axis=1)
+    rest_of_block = np.minimum.accumulate(p[:, ::-1], axis=1)[:, ::-1]
     left_before = np.concatenate(
         (np.full((p.shape[0], 1), np.inf), np.minimum.accumulate(p, axis=1)[:, :-1]), axis=1)
     prefix_until = np.maximum.accumulate(np.minimum(q, left_before), axis=1)

@@ -119,3 +119,58 @@ def test_keyboard_interrupt_keeps_the_best_configuration_so_far(toy):
     [entry] = yaml.safe_load(path.read_text())["entries"]
     assert entry["kind"] == "interrupted"
     assert entry["surrogate_robustness"] is not None
+
+
+FAULT_INJECTION = """
+import time
+import zlib
+import pytest
+from toy_plant import Tank, tank_system
+
+class FlakyFullTank(Tank):
+    '''A full model that crashes on a third of the configurations and hangs on another.'''
+    def reset(self, config):
+        self.bucket = zlib.crc32(repr(sorted(config.items())).encode()) % 3
+        return super().reset(config)
+
+    def step(self, t, bus):
+        if t > 0.5 and self.bucket == 0:
+            raise OSError("physics server went away")
+        if t > 0.5 and self.bucket == 1:
+            time.sleep(0.05)
+        return super().step(t, bus)
+
+@pytest.fixture
+def flaky_full():
+    system = tank_system(patched=False)
+    system.components = (FlakyFullTank(),) + tuple(system.components[1:])
+    return system
+
+@pytest.mark.stl("always(level < 10.0)", system="flaky_full", full_timeout=0.3)
+def test_campaign_with_faults():
+    pass
+"""
+
+
+def test_fault_injection_campaign_keeps_every_counterexample(toy):
+    import json
+
+    toy.makepyfile(FAULT_INJECTION)
+    result = toy.runpytest("--cps-campaign=60", "--cps-report=report.json")
+    result.assert_outcomes(failed=1)
+    [t] = json.loads((toy.path / "report.json").read_text())["tests"]
+    distinct = t["campaign"]["violations"]
+    assert distinct >= 6
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    entries = yaml.safe_load(path.read_text())["entries"]
+    # Every surrogate counterexample is in the store, whatever the full model did.
+    assert len(entries) == distinct
+    kinds = {e["kind"] for e in entries}
+    verdicts = {e["full_verdict"] for e in entries}
+    assert "full_fault" in kinds and "confirmed" in kinds
+    assert {"error", "timeout", "confirmed"} <= verdicts
+    faulted = [e for e in entries if e["kind"] == "full_fault"]
+    assert all(e["reason"] for e in faulted)
+    # The report carries each one, faulted ones marked with the reason.
+    marks = {d["full"] for d in t["distinct"]} if "distinct" in t else None
+    assert marks is None or {"error", "timeout"} <= marks
