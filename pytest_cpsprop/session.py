@@ -103,6 +103,9 @@ def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> Any:
             f"stl marker: system={spec.system!r} names no fixture visible to "
             f"{request.node.nodeid}; define a fixture that returns a "
             f"pytest_cpsprop.System") from None
+    except CpsError as exc:  # a bad System or Space description, raised while building
+        raise CheckError(f"fixture {spec.system!r} could not build its System: "
+                         f"{type(exc).__name__}: {exc}") from None
     if not isinstance(value, System):
         raise CheckError(
             f"stl marker: fixture {spec.system!r} returned {type(value).__name__} "

@@ -174,3 +174,62 @@ def test_fault_injection_campaign_keeps_every_counterexample(toy):
     # The report carries each one, faulted ones marked with the reason.
     marks = {d["full"] for d in t["distinct"]} if "distinct" in t else None
     assert marks is None or {"error", "timeout"} <= marks
+
+
+BAD_SPACES = """
+import pytest
+from pytest_cpsprop import Float, Space, System
+from toy_plant import Alarm, Controller, Tank
+
+def build(space):
+    return System([Tank(), Controller(), Alarm()], space, duration=5.0)
+
+@pytest.fixture
+def empty():
+    return build(Space([]))
+
+@pytest.fixture
+def inverted():
+    return build(Space([Float("level0", 5, 1)]))
+
+@pytest.fixture
+def contradictory():
+    return build(Space([Float("a", 0, 1), Float("b", 2, 3)], ["b <= a"]))
+
+@pytest.fixture
+def from_yaml(request):
+    return build(Space.from_yaml(request.path.parent / "space.yaml"))
+
+@pytest.mark.stl("always(level < 10)", system="empty")
+def test_empty():
+    pass
+
+@pytest.mark.stl("always(level < 10)", system="inverted")
+def test_inverted():
+    pass
+
+@pytest.mark.stl("always(level < 10)", system="contradictory")
+def test_contradictory():
+    pass
+
+@pytest.mark.stl("always(level < 10)", system="from_yaml")
+def test_python_tag():
+    pass
+"""
+
+
+def test_bad_spaces_are_errors_naming_the_fixture_and_the_parameter(toy):
+    toy.makepyfile(BAD_SPACES)
+    (toy.path / "space.yaml").write_text(
+        "parameters:\n  level0: !!python/object/apply:os.system ['echo owned']\n")
+    result = toy.runpytest()
+    result.assert_outcomes(errors=4)
+    assert "owned" not in result.stdout.str()
+    result.stdout.fnmatch_lines([
+        "*fixture 'empty' could not build its System: SpaceError: the configuration space "
+        "is empty*"])
+    result.stdout.fnmatch_lines(["*fixture 'inverted'*parameter 'level0': low 5 > high 1*"])
+    result.stdout.fnmatch_lines(["*fixture 'contradictory'*parameter '*': the ordering "
+                                 "constraints leave no value*"])
+    result.stdout.fnmatch_lines(["*fixture 'from_yaml'*space.yaml, line 2 column 11: *only "
+                                 "plain YAML*"])

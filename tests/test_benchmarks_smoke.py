@@ -1,0 +1,97 @@
+"""``benchmarks/run.py --quick`` runs and writes a complete, sane JSON report.
+
+Only the shape and the sanity of the figures are checked (types, positive
+times, finite ratios, rates in [0, 1]); never a timing threshold: timings
+depend on the machine, and the targets are reported, not tested.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
+            "agreement", "plugin_overhead")
+
+
+def positive(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and \
+        math.isfinite(x) and x > 0
+
+
+def finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_machine(m) -> None:
+    assert isinstance(m["cores"], int) and m["cores"] >= 1
+    assert m["python"].count(".") == 2
+    for name in ("numpy", "hypothesis", "rtamt", "pybullet", "pytest"):
+        assert isinstance(m["packages"][name], str), name
+
+
+def test_quick_benchmark_writes_every_figure(tmp_path):
+    out = tmp_path / "bench.json"
+    # cwd: a scratch directory, so Hypothesis's constants cache and any stray
+    # file land in tmp_path and not in the repository.
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick",
+                           "--json", str(out)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "surrogate_vs_full" in proc.stdout  # the readable summary
+    report = json.loads(out.read_text(encoding="utf-8"))
+
+    assert report["profile"] == "quick"
+    check_machine(report["machine"])
+    for name in SECTIONS:
+        section = report[name]
+        check_machine(section["machine"])
+        assert "seeds" in section, name
+        assert positive(section["section_seconds"]), name
+
+    s = report["surrogate_vs_full"]
+    assert positive(s["surrogate_s"]) and positive(s["full_s"])
+    assert positive(s["ratio"]) and math.isclose(s["ratio"], s["full_s"] / s["surrogate_s"])
+    assert s["target"] == 200 and isinstance(s["target_met"], bool)
+    assert s["configs"] >= 1 and len(s["runs"]) == s["configs"]
+
+    s = report["stl_eval"]
+    assert positive(s["rtamt_s"]) and positive(s["fast_s"]) and positive(s["ratio"])
+    assert finite(s["max_abs_diff"]) and s["max_abs_diff"] >= 0
+
+    s = report["time_to_confirmed_s"]
+    assert len(s["seeds"]) >= 1 and len(s["runs"]) == len(s["seeds"])
+    assert 0 <= s["confirmed"] <= len(s["runs"])
+    assert s["median_s"] is None or positive(s["median_s"])
+    assert all(positive(r["seconds"]) for r in s["runs"])
+    assert s["target"] == 5 and isinstance(s["target_met"], bool)
+
+    s = report["search_vs_random"]
+    assert len(s["seeds"]) >= 20
+    for bug in ("parachute", "planted"):
+        b = s[bug]
+        assert positive(b["ratio"])
+        for method in ("guided", "random"):
+            m = b[method]
+            assert len(m["examples"]) == len(s["seeds"])
+            assert all(isinstance(k, int) and 1 <= k <= b["cap"] for k in m["examples"])
+            assert 0 <= m["capped"] <= len(s["seeds"])
+            assert 1 <= m["median"] <= b["cap"]
+        assert math.isclose(b["ratio"], b["guided"]["median"] / b["random"]["median"])
+    assert 0 < s["planted"]["failure_fraction"] < 0.01
+    assert s["planted"]["target"] == 0.2
+
+    s = report["agreement"]
+    assert isinstance(s["configs"], int) and isinstance(s["agree"], int)
+    assert 0 <= s["agree"] <= s["configs"]
+    assert s["configs"] + len(s["faults"]) >= 100
+    assert 0.0 <= s["rate"] <= 1.0
+    assert len(s["disagreements"]) == s["configs"] - s["agree"]
+
+    s = report["plugin_overhead"]
+    assert positive(s["with_s"]) and positive(s["without_s"]) and positive(s["ratio"])
+    assert s["tests"] == 200 and s["target"] == 1.05
