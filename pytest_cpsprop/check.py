@@ -61,7 +61,7 @@ class Checker:
         self.property = as_property(spec.property)
         self.slice = system.slice(self.property)
         self.judged = self.property.bounded(system.duration)
-        self.seconds = self.judged.horizon() + system.period
+        self.seconds = system.run_length(self.property)
         self.oracle = Oracle(self.judged, system.period, self.slice.property_params,
                              settings.stl_backend)
         self.seed = test_seed(settings.seed, nodeid)
@@ -152,11 +152,12 @@ class Checker:
                 status = "regressed"
             self.result.replays.append(R.Replay(entry["key"], config, status,
                                                 judgement.robustness, previous))
-            out.entries.append({"key": entry["key"], "property": entry["property"],
-                                "config": entry["config"],
-                                "status": "fixed" if status == R.FIXED else "failing",
-                                "last_checked": S._now(),
-                                "surrogate_robustness": judgement.robustness})
+            new_status = "fixed" if status == R.FIXED else "failing"
+            if new_status != previous:  # rewrite a committed store only when news
+                out.entries.append({"key": entry["key"], "property": entry["property"],
+                                    "config": entry["config"], "status": new_status,
+                                    "status_changed": S.now(),
+                                    "replay_robustness": judgement.robustness})
             if judgement.violated and failing is None:
                 failing = config
                 self.result.surrogate = R.Verdict(

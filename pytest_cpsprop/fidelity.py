@@ -54,7 +54,7 @@ def fidelity(system: "System", config: Mapping[str, Any], spec: Any,
     from dataclasses import replace
 
     from .reduction import compare_traces
-    from .system import FULL, SURROGATE, _run_length, run
+    from .system import FULL, SURROGATE, run
 
     cut = system.slice(spec)
     if signals is None:
@@ -62,7 +62,7 @@ def fidelity(system: "System", config: Mapping[str, Any], spec: Any,
     elif isinstance(signals, str):
         signals = [signals]
     if seconds is None:
-        seconds = _run_length(system, spec)
+        seconds = system.run_length(spec)
     complete = system.space.complete(config)
     rate = float(system.sample_rate)
     full = run(system.components, complete, seconds=seconds, sample_rate=rate,

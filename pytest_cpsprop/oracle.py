@@ -48,6 +48,7 @@ class Oracle:
         self.evaluator = prop.compile(period, backend)
         body = _always_body(prop)
         self._body = body.compile(period, backend) if body is not None else None
+        self._window = _always_window(prop, period)
 
     @property
     def backend(self) -> str:
@@ -76,9 +77,10 @@ class Oracle:
         if rho < 0:
             first = 0.0
             if body is not None:
-                bad = (body < 0).nonzero()[0]
+                lo, hi = self._window
+                bad = (body[lo:hi] < 0).nonzero()[0]
                 if len(bad):
-                    first = float(bad[0]) * self.period
+                    first = float(bad[0] + lo) * self.period
         return Judgement(robustness=rho, signal=signal, first_violation_s=first, body=body)
 
 
@@ -86,6 +88,15 @@ def _always_body(prop: Any):
     """The Property of the body of an outermost ``always``, if there is one."""
     body = getattr(prop, "always_body", None)
     return body() if callable(body) else None
+
+
+def _always_window(prop: Any, period: float) -> tuple[int, int | None]:
+    """Samples an outermost ``always[a:b]`` judges at time 0 (all when unbounded)."""
+    root = getattr(prop, "root", None)
+    bounds = getattr(root, "bounds", None)
+    if bounds is None:
+        return 0, None
+    return int(round(float(bounds.lo) / period)), int(round(float(bounds.hi) / period)) + 1
 
 
 def _check_finite(cols: Mapping[str, Any], names: Sequence[str], trace: "Trace") -> None:

@@ -96,7 +96,7 @@ class Store:
             return []
         self.root.mkdir(parents=True, exist_ok=True)
         path = self.path_for(nodeid)
-        with _locked(self.root / ".lock"):
+        with _locked(self.root):
             data, problems = _read(path) if path.exists() else ({}, [])
             if problems and path.exists() and not data.get("entries"):
                 path = path.with_name(path.stem + ".recovered.yaml")
@@ -121,7 +121,7 @@ class Store:
 def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
               surrogate: float | None = None, full: str | None = None,
               full_robustness: float | None = None, reason: str = "") -> dict[str, Any]:
-    now = _now()
+    stamp = now()
     entry = {
         "key": entry_key(prop, config),
         "property": prop,
@@ -131,15 +131,14 @@ def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
         "surrogate_robustness": _num(surrogate),
         "full_verdict": full,
         "full_robustness": _num(full_robustness),
-        "found": now,
-        "last_checked": now,
+        "found": stamp,
     }
     if reason:
         entry["reason"] = reason
     return entry
 
 
-def _now() -> str:
+def now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
 
 
@@ -206,16 +205,22 @@ def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
 
 
 @contextlib.contextmanager
-def _locked(lock_path: Path) -> Iterator[None]:
-    """An exclusive advisory lock across processes (no-op where unsupported)."""
+def _locked(directory: Path) -> Iterator[None]:
+    """An exclusive advisory lock on the store directory itself.
+
+    Locking the directory, not a file in it, leaves nothing behind for users
+    who commit their store. Where flock is unavailable (Windows), atomic
+    replace still keeps every file whole.
+    """
     try:
         import fcntl
-    except ImportError:  # pragma: no cover - Windows: atomic replace still holds
+    except ImportError:  # pragma: no cover
         yield
         return
-    with open(lock_path, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)

@@ -179,6 +179,17 @@ class System:
         return compute_slice(self, spec)
 
     # -- running ------------------------------------------------------------
+    def run_length(self, spec: Any) -> float:
+        """Simulated seconds needed to judge ``spec`` over the whole mission.
+
+        Unbounded future operators range over the mission (``duration``), and
+        the run goes on for the property's future horizon past it plus one
+        sample, so no verdict is an artifact of the trace ending.
+        """
+        from .stl import as_property
+
+        return as_property(spec).bounded(self.duration).horizon() + self.period
+
     def simulate(self, config: Mapping[str, Any], *, fidelity: str = FULL,
                  spec: Any = None, seconds: float | None = None,
                  timeout: float | None = None) -> Trace:
@@ -203,17 +214,10 @@ class System:
         if seconds is None:
             seconds = self.duration
             if spec is not None:
-                seconds = _run_length(self, spec)
+                seconds = self.run_length(spec)
         return run(components, full_config, seconds=seconds,
                    sample_rate=float(self.sample_rate), fidelity=fidelity,
                    timeout=timeout)
-
-
-def _run_length(system: System, spec: Any) -> float:
-    from .stl import as_property
-
-    prop = as_property(spec)
-    return prop.bounded(system.duration).horizon() + system.period
 
 
 # -- checks on the description ---------------------------------------------

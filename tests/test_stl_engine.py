@@ -489,3 +489,18 @@ def test_importing_the_module_does_not_import_numpy_or_rtamt():
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_oracle_first_violation_of_a_bounded_always_is_in_absolute_time():
+    import numpy as np
+
+    from pytest_cpsprop.oracle import Oracle
+    from pytest_cpsprop.system import Trace
+
+    prop = stl.parse("always[2:4](x > 0)")
+    x = np.array([-1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    x[3] = -0.5  # the only violation inside [2, 4] s is at t = 3 s
+    trace = Trace(period=1.0, signals={"x": x}, config={}, fidelity="full",
+                  components=())
+    j = Oracle(prop, 1.0, ()).judge(trace)
+    assert j.violated and j.first_violation_s == 3.0
