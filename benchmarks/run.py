@@ -80,7 +80,7 @@ PROFILES = {
     "full": dict(svf_configs=30, stl_repeats=7, ttc_seeds=9, search_seeds=40,
                  search_cap=2000, agreement_configs=200, overhead_runs=11),
     "quick": dict(svf_configs=8, stl_repeats=3, ttc_seeds=3, search_seeds=20,
-                  search_cap=2000, agreement_configs=100, overhead_runs=4),
+                  search_cap=2000, agreement_configs=100, overhead_runs=3),
 }
 SVF_SEED = 2031           # configurations of surrogate_vs_full
 AGREEMENT_SEED = 2032     # configurations of agreement
@@ -490,7 +490,12 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
     env = {k: v for k, v in os.environ.items()
            if k not in ("PYTEST_ADDOPTS", "PYTEST_PLUGINS", "PYTEST_DISABLE_PLUGIN_AUTOLOAD")}
     base = [sys.executable, "-m", "pytest", "--collect-only", "-q"]
-    commands = {"with": base, "without": base + ["-p", "no:cpsprop"]}
+    # "lean": the same pair with Hypothesis's own pytest plugin disabled in both.
+    # That plugin imports hypothesis at every terminal summary, which makes
+    # the common baseline several times the cost of pytest itself.
+    lean = ["-p", "no:hypothesispytest"]
+    commands = {"with": base, "without": base + ["-p", "no:cpsprop"],
+                "lean_with": base + lean, "lean_without": base + lean + ["-p", "no:cpsprop"]}
 
     def once(cmd):
         started = time.perf_counter()
@@ -504,29 +509,33 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
 
     for cmd in commands.values():  # warm-up: bytecode caches, page cache
         once(cmd)
-    times: dict[str, list[float]] = {"with": [], "without": []}
-    for i in range(runs):  # interleaved, alternating which goes first
-        order = ("with", "without") if i % 2 == 0 else ("without", "with")
-        for name in order:
+    times: dict[str, list[float]] = {name: [] for name in commands}
+    for i in range(runs):  # interleaved, rotating which goes first
+        names = list(commands)
+        k = i % len(names)
+        for name in names[k:] + names[:k]:
             times[name].append(once(commands[name]))
-    with_s, without_s = _median(times["with"]), _median(times["without"])
-    best = min(times["with"]) / min(times["without"])
+    med = {name: _median(ts) for name, ts in times.items()}
+    ratio = med["with"] / med["without"]
     op, target = TARGETS["plugin_overhead"]
     return {
-        "with_s": with_s,
-        "without_s": without_s,
-        "ratio": with_s / without_s,
+        "with_s": med["with"],
+        "without_s": med["without"],
+        "ratio": ratio,
         "target": target,
-        "target_met": with_s / without_s <= target,
-        "ratio_of_minima": best,
+        "target_met": ratio <= target,
+        "ratio_of_minima": min(times["with"]) / min(times["without"]),
+        "lean": {"with_s": med["lean_with"], "without_s": med["lean_without"],
+                 "ratio": med["lean_with"] / med["lean_without"],
+                 "note": "both runs with -p no:hypothesispytest"},
         "tests": SUITE_TESTS,
         "runs": runs,
         "times": times,
         "command": "python -m pytest --collect-only -q [-p no:cpsprop]",
         "seeds": {},
         "how": "a generated suite of ordinary tests in a temporary directory with its "
-               "own pytest.ini; one warm-up run each, then interleaved subprocess runs; "
-               "medians of the wall times",
+               "own pytest.ini; one warm-up run of each command, then interleaved "
+               "subprocess runs; medians of the wall times (no randomness: no seeds)",
     }
 
 
@@ -672,6 +681,9 @@ def summary(report: dict[str, Any]) -> str:
         lines.append(f"plugin_overhead     collect {s['tests']} tests: with {_fmt(s['with_s'])} s,"
                      f" without {_fmt(s['without_s'])} s (median of {s['runs']}): ratio "
                      f"{s['ratio']:.3f} (target <= {s['target']:g}){_mark(s)}")
+        lines.append(f"                    without Hypothesis's pytest plugin in both: with "
+                     f"{_fmt(s['lean']['with_s'])} s, without {_fmt(s['lean']['without_s'])} s:"
+                     f" ratio {s['lean']['ratio']:.3f}")
     for name, rows in report.get("profiles", {}).items():
         lines += ["", f"profile {name} (top by own time):"]
         lines += [f"    {r['tottime']:8.4f} s own {r['cumtime']:8.4f} s cum {r['calls']:>8} "

@@ -34,6 +34,10 @@ PAPER_CONFIG = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
 
 
 def campaign(runs: int, out: Path) -> dict:
+    import shutil
+
+    # A fresh store: the experiment measures the space, not what earlier runs found.
+    shutil.rmtree(out / "store", ignore_errors=True)
     report = out / "report.json"
     cmd = [sys.executable, "-m", "pytest", str(HERE), "-q", "-p", "no:cacheprovider",
            f"--cps-campaign={runs}", f"--cps-report={report}",
@@ -41,6 +45,30 @@ def campaign(runs: int, out: Path) -> dict:
     print("$", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=False)
     return json.loads(report.read_text())
+
+
+def uniform_rate(runs: int, seed: int = 0) -> tuple[int, int]:
+    """Violations among uniformly drawn configurations of the flawed stack.
+
+    The campaign's search is steered towards low robustness, so its rate says
+    how well it finds violations; this rate says how large the failure region
+    of the space is.
+    """
+    import random
+
+    from drone.model import build_system
+    from pytest_cpsprop.check import Checker
+    from pytest_cpsprop.marker import StlSpec
+    from pytest_cpsprop.options import Settings
+    from pytest_cpsprop.store import Store
+
+    checker = Checker(nodeid="uniform", spec=StlSpec(PHI, "drone"),
+                      system=build_system(patched=False), settings=Settings(),
+                      store=Store(Path("unused")))
+    rng = random.Random(seed)
+    hits = sum(checker.judge_surrogate(checker.system.space.sample(rng)).violated
+               for _ in range(runs))
+    return hits, runs
 
 
 def timings(repeats: int = 3) -> tuple[float, float]:
@@ -82,6 +110,11 @@ def main() -> int:
         ours = f"{c['violations']}/{c['runs']} = {c['rate']:.0%}"
         paper = f"{pviol}/{pruns} = {pviol / pruns:.0%}"
         print(f"{key + ' controller':<22}{ours:>24}{paper:>24}")
+    distinct = rows["flawed"].get("distinct") or []
+    confirmed = sum(d.get("full") == "confirmed" for d in distinct)
+    print(f"flawed violations confirmed on the full PyBullet model: {confirmed}/{len(distinct)}")
+    hits, n = uniform_rate(args.runs)
+    print(f"uniform sampling of the same space (flawed): {hits}/{n} = {hits / n:.0%} violate")
     for key in ("flawed", "patched"):
         figures = [a for a in rows[key]["artifacts"] if a.endswith("margins.png")]
         if figures:

@@ -112,8 +112,11 @@ class Checker:
         res = self.result
         try:
             cex = self._replay(out)
-            if cex is None and self.settings.campaign:
-                cex = self._campaign(out)
+            if self.settings.campaign:
+                # A campaign measures the space: it runs whatever the replay found,
+                # and escalates its own violations itself.
+                if self._campaign(out):
+                    cex = None
             elif cex is None:
                 cex = self._search(out)
             if cex is not None:
@@ -257,8 +260,11 @@ class Checker:
             self._escalate(row["config"], out)
 
     # -- campaign mode ------------------------------------------------------------
-    def _campaign(self, out: Checked) -> dict[str, Any] | None:
-        """Run the campaign budget, keep every point, return the worst violation."""
+    def _campaign(self, out: Checked) -> bool:
+        """Run the campaign budget, keep every point, escalate every violation.
+
+        Returns whether the campaign found a violation.
+        """
         from .search import Search
 
         points: list[dict[str, Any]] = []
@@ -294,8 +300,9 @@ class Checker:
         if outcome.crash is not None:
             raise outcome.crash
         if not distinct:
-            res.surrogate = R.Verdict(R.SATISFIED, robustness=outcome.best_robustness)
-            return None
+            if res.surrogate is None:  # a failing replay keeps its verdict
+                res.surrogate = R.Verdict(R.SATISFIED, robustness=outcome.best_robustness)
+            return False
         # Every distinct violation goes to the full model and into the store, so
         # a crashing or hanging full model loses none of them.
         judged = []
@@ -317,7 +324,7 @@ class Checker:
                 except CpsError:
                     self.last_full_trace = None
             self._write_artifacts(config)
-        return None
+        return True
 
     def _write_campaign(self, points: list[dict[str, Any]]) -> None:
         import csv

@@ -136,6 +136,12 @@ def summary_rows(results: Iterable[R.CpsResult]) -> list[str]:
     return rows
 
 
+def replay_lines(results: Iterable[R.CpsResult]) -> list[str]:
+    """Every stored counterexample replayed this run, and what it did."""
+    return [f"replayed stored {rp.key} of {r.nodeid}: {rp.status}"
+            for r in results for rp in r.replays]
+
+
 def counterexample_blocks(results: Iterable[R.CpsResult]) -> list[str]:
     """Details of every violation, also for tests that are expected to fail."""
     out = []
@@ -166,6 +172,7 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
             "agreement": _agreement(r.agreement),
             "campaign": r.campaign,
             "replays": d["replays"],
+            "distinct": d["distinct"],
             "seed": r.seed,
             "test_seed": r.test_seed,
             "backend": r.backend,

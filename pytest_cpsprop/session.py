@@ -221,7 +221,7 @@ def record(state: RunState, report: pytest.TestReport, data: dict | None) -> Non
 
 
 def terminal_summary(tr: Any, state: RunState) -> None:
-    from .report import counterexample_blocks, summary_rows
+    from .report import counterexample_blocks, replay_lines, summary_rows
 
     if state.is_worker or not (state.results or state.notes):
         return
@@ -232,6 +232,11 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         for block in counterexample_blocks(state.results):
             tr.write_line("")
             tr.write_line(block)
+    replays = replay_lines(state.results)
+    if replays:
+        tr.write_line("")
+        for line in replays:
+            tr.write_line(line)
     campaigns = [r for r in state.results if r.campaign]
     if campaigns:
         tr.write_line("")

@@ -190,7 +190,7 @@ def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
     import yaml
 
     text = "# pytest-cpsprop counterexample store: review and commit it.\n" + \
-        yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=100)
+        yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=1000)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:

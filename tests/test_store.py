@@ -42,6 +42,7 @@ def test_confirmed_counterexample_is_stored_then_replayed_then_reported_fixed(to
     toy.makepyfile(FLAWED.format(system="patched_tank"))
     result = toy.runpytest("--cps-report=r3.json")
     result.assert_outcomes(passed=1)
+    result.stdout.fnmatch_lines([f"replayed stored {entry['key']} of *::test_tank: fixed"])
     t = json.loads((toy.path / "r3.json").read_text())["tests"][0]
     assert [r["status"] for r in t["replays"]] == ["fixed"]
     doc = yaml.safe_load(path.read_text())
