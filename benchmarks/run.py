@@ -80,7 +80,7 @@ PROFILES = {
     "full": dict(svf_configs=30, stl_repeats=7, ttc_seeds=9, search_seeds=40,
                  search_cap=2000, agreement_configs=200, overhead_runs=11),
     "quick": dict(svf_configs=8, stl_repeats=3, ttc_seeds=3, search_seeds=20,
-                  search_cap=2000, agreement_configs=100, overhead_runs=3),
+                  search_cap=2000, agreement_configs=100, overhead_runs=5),
 }
 SVF_SEED = 2031           # configurations of surrogate_vs_full
 AGREEMENT_SEED = 2032     # configurations of agreement

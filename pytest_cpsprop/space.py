@@ -50,48 +50,21 @@ class Param:
             raise SpaceError(f"parameter name {self.name!r} is not an identifier")
 
 
-@dataclass(frozen=True)
-class Float(Param):
-    low: float = 0.0
-    high: float = 1.0
-    default: float | None = None
-    unit: str = ""
+class _Range(Param):
+    """Shared checks of the numeric kinds: bounds of the right type, low <= high,
+    a default inside."""
+
+    _word = "number"
+
+    def _is_value(self, v: Any) -> bool:
+        raise NotImplementedError
 
     def __post_init__(self) -> None:
         self._check_name()
         for bound in ("low", "high"):
             v = getattr(self, bound)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise SpaceError(f"parameter {self.name!r}: {bound} must be a finite "
-                                 f"number, got {v!r}")
-        if self.low > self.high:
-            raise SpaceError(f"parameter {self.name!r}: low {self.low} > high {self.high}")
-        if self.default is not None and not self.low <= self.default <= self.high:
-            raise SpaceError(f"parameter {self.name!r}: default {self.default} is outside "
-                             f"[{self.low}, {self.high}]")
-
-    @property
-    def fallback(self) -> float:
-        return float(self.default) if self.default is not None else float(self.low)
-
-    def contains(self, value: Any) -> bool:
-        return (isinstance(value, (int, float)) and not isinstance(value, bool)
-                and self.low <= value <= self.high)
-
-
-@dataclass(frozen=True)
-class Int(Param):
-    low: int = 0
-    high: int = 1
-    default: int | None = None
-    unit: str = ""
-
-    def __post_init__(self) -> None:
-        self._check_name()
-        for bound in ("low", "high"):
-            v = getattr(self, bound)
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise SpaceError(f"parameter {self.name!r}: {bound} must be an integer, "
+            if not self._is_value(v):
+                raise SpaceError(f"parameter {self.name!r}: {bound} must be {self._word}, "
                                  f"got {v!r}")
         if self.low > self.high:
             raise SpaceError(f"parameter {self.name!r}: low {self.low} > high {self.high}")
@@ -100,12 +73,44 @@ class Int(Param):
                              f"[{self.low}, {self.high}]")
 
     @property
-    def fallback(self) -> int:
-        return int(self.default) if self.default is not None else int(self.low)
+    def fallback(self) -> Any:
+        return self.default if self.default is not None else self.low
 
     def contains(self, value: Any) -> bool:
-        return isinstance(value, int) and not isinstance(value, bool) \
-            and self.low <= value <= self.high
+        return self._accepts(value) and self.low <= value <= self.high
+
+
+@dataclass(frozen=True)
+class Float(_Range):
+    low: float = 0.0
+    high: float = 1.0
+    default: float | None = None
+    unit: str = ""
+    _word = "a finite number"
+
+    def _is_value(self, v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    def _accepts(self, v: Any) -> bool:  # an integer is a fine float value
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    @property
+    def fallback(self) -> float:
+        return float(super().fallback)
+
+
+@dataclass(frozen=True)
+class Int(_Range):
+    low: int = 0
+    high: int = 1
+    default: int | None = None
+    unit: str = ""
+    _word = "an integer"
+
+    def _is_value(self, v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    _accepts = _is_value
 
 
 @dataclass(frozen=True)
