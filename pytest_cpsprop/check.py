@@ -77,12 +77,15 @@ class Checker:
         self.surrogate_seconds = 0.0
 
     # -- the two fidelities ---------------------------------------------------
-    def run_surrogate(self, config: Mapping[str, Any]):
+    def run_surrogate(self, config: Mapping[str, Any], *, everything: bool = False):
+        """The slice on ``config``; only the property's signals are recorded unless
+        ``everything`` (artifacts, campaign margins) asks for all of them."""
         from .system import SURROGATE, run
 
+        record = None if everything else self.slice.property_signals
         return run(self.slice.components, self.system.space.complete(config),
                    seconds=self.seconds, sample_rate=float(self.system.sample_rate),
-                   fidelity=SURROGATE)
+                   fidelity=SURROGATE, record=record)
 
     def judge_surrogate(self, config: Mapping[str, Any]):
         started = time.perf_counter()
@@ -270,7 +273,7 @@ class Checker:
         points: list[dict[str, Any]] = []
 
         def evaluate(config):
-            trace = self.run_surrogate(config)
+            trace = self.run_surrogate(config, everything=bool(self.system.margins))
             judgement = self.oracle.judge(trace)
             point = {"config": dict(config), "robustness": judgement.robustness,
                      "violated": judgement.violated}
@@ -367,7 +370,7 @@ class Checker:
         res = self.result
         files = [A.write_config(where / "counterexample.yaml", self.system.space.complete(cex),
                                 header=f"{self.nodeid}: {self.spec.property}")]
-        sur = self.run_surrogate(cex)
+        sur = self.run_surrogate(cex, everything=True)
         sur_j = self.oracle.judge(sur)
         signals = list(self.slice.property_signals)
         files += A.write_trace(where / "surrogate", sur, sur_j.body if sur_j.body is not None

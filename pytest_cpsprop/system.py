@@ -348,13 +348,18 @@ def execution_order(components: Sequence[Component]) -> list[Component]:
 
 def run(components: Sequence[Component], config: Mapping[str, Any], *,
         seconds: float, sample_rate: float, fidelity: str,
-        timeout: float | None = None) -> Trace:
-    """Run ``components`` for ``seconds`` and record every signal they write.
+        timeout: float | None = None, record: Sequence[str] | None = None) -> Trace:
+    """Run ``components`` for ``seconds`` and record the signals they write.
 
     The base tick is the fastest component rate; a component at a slower rate
     steps every ``base / rate`` ticks and holds its outputs in between. Signals
-    are recorded every ``base / sample_rate`` ticks, after the tick's steps.
+    (all, or those in ``record``) are sampled every ``base / sample_rate``
+    ticks, after the tick's steps. The loop is the surrogate's hot path: the
+    schedule of one hyper-period is computed once, and a sample is one C-level
+    ``itemgetter`` call.
     """
+    import operator
+
     import numpy as np
 
     ordered = execution_order(components)
@@ -362,33 +367,40 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
     strides = [int(round(base / c.rate)) for c in ordered]
     record_stride = int(round(base / sample_rate))
     n_ticks = int(math.ceil(seconds * base - 1e-9))
-    n_samples = n_ticks // record_stride + 1
-    names = sorted({s for c in ordered for s in c.writes})
-    columns = {s: np.empty(n_samples) for s in names}
-    bus: dict[str, float] = {s: 0.0 for s in names}
+    written = sorted({s for c in ordered for s in c.writes})
+    names = written if record is None else [s for s in written if s in set(record)]
+    bus: dict[str, float] = {s: 0.0 for s in written}
     for c in ordered:
         for s in c.reads:
             bus.setdefault(s, 0.0)
+    period = math.lcm(*strides, record_stride)
+    schedule = [[(c, c.step) for c, k in zip(ordered, strides) if tick % k == 0]
+                for tick in range(period)]
+    sample = operator.itemgetter(*names) if names else (lambda bus: ())
+    rows: list = []
     started = _time.perf_counter()
     current: Component | None = None
     t = 0.0
+    update = bus.update
     try:
         for c in ordered:
             current = c
-            bus.update(_checked(c, c.reset(dict(config)), t))
-        _record(columns, bus, 0)
-        plan = list(zip(ordered, strides))
+            update(_checked(c, c.reset(dict(config)), t))
+        rows.append(sample(bus))
         check_every = max(1, int(base))  # look at the wall clock once a simulated second
         for tick in range(n_ticks):
             t = tick / base
-            for c, stride in plan:
-                if tick % stride == 0:
-                    current = c
-                    out = c.step(t, bus)
+            due = schedule[tick % period]
+            if tick < period:  # first steps: make sure components write what they declare
+                for current, step in due:
+                    update(_checked(current, step(t, bus), t))
+            else:
+                for current, step in due:
+                    out = step(t, bus)
                     if out:
-                        bus.update(out)
+                        update(out)
             if (tick + 1) % record_stride == 0:
-                _record(columns, bus, (tick + 1) // record_stride)
+                rows.append(sample(bus))
             if timeout is not None and tick % check_every == 0 \
                     and _time.perf_counter() - started > timeout:
                 raise SimulationTimeout(
@@ -407,6 +419,8 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
                 c.close()
             except Exception:  # a failing cleanup must not hide the run's own error
                 pass
+    table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    columns = {s: np.ascontiguousarray(table[:, i]) for i, s in enumerate(names)}
     return Trace(period=1.0 / sample_rate, signals=columns, config=dict(config),
                  fidelity=fidelity, components=tuple(c.label for c in ordered),
                  seconds=_time.perf_counter() - started)
@@ -421,8 +435,3 @@ def _checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping
             f"component {c.label!r} returned {sorted(extra)}, which it does not declare "
             f"in writes {list(c.writes)}", component=c.label, time=t)
     return out
-
-
-def _record(columns: dict[str, "np.ndarray"], bus: Mapping[str, float], i: int) -> None:
-    for s, col in columns.items():
-        col[i] = bus[s]
