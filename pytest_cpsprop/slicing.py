@@ -83,6 +83,9 @@ def compute_slice(system: "System", spec: Any) -> Slice:
         use_full |= demoted
 
     run = [chosen[c.label] for c in system.components if c.label in chosen]
+    from .system import execution_order
+
+    execution_order(run)  # stand-ins may close a loop the full model did not have
     kept = tuple(c.label for c in system.components if c.label in chosen)
     dropped = tuple(c.label for c in system.components if c.label not in chosen)
     stand_ins = {name: comp.label for name, comp in chosen.items()

@@ -145,6 +145,7 @@ class System:
         if not isinstance(self.space, Space):
             self.space = Space.from_dict(self.space)
         _check_components(self.components, self.stand_ins, self.space)
+        execution_order(self.components)  # an algebraic loop is a description error
         if not (isinstance(self.duration, (int, float)) and self.duration > 0
                 and math.isfinite(self.duration)):
             raise SystemDefinitionError(

@@ -23,7 +23,7 @@ def test_main_job_finds_confirms_and_stores_the_bug_and_the_patch_holds(tmp_path
         cwd=ROOT, capture_output=True, text=True, timeout=900)
     out = proc.stdout
     assert proc.returncode == 0, out + proc.stderr
-    assert "1 passed, 1 xfailed" in out
+    assert "2 passed, 1 xfailed" in out
     for line in [
         "cpsprop: property violated: the surrogate counterexample is confirmed on the full model",
         "slice: 5/9 components; signals altitude, battery, deployed; stand-ins "

@@ -156,3 +156,22 @@ def test_xdist_gives_the_same_verdicts_as_a_serial_run(toy):
     assert files1 == files2 and len(files1) == 3
     parallel.stdout.fnmatch_lines(["*= cpsprop =*"])
     assert parallel.stdout.str().count("= cpsprop =") == 1
+
+
+def test_progress_is_silent_when_output_is_not_a_terminal(toy):
+    toy.makepyfile(SUITE)
+    result = toy.runpytest("-v", "-k", "patched")
+    assert "best robustness" not in result.stdout.str()
+
+
+def test_progress_is_shown_on_a_terminal_and_erased(toy, monkeypatch):
+    from pytest_cpsprop import session
+
+    shown = []
+    monkeypatch.setattr(session._Progress, "_write", lambda self, text: shown.append(text))
+    monkeypatch.setattr(session, "_progress", lambda config, nodeid:
+                        session._Progress(None, None, nodeid))
+    toy.makepyfile(SUITE)
+    toy.runpytest("-k", "patched")
+    assert any("40 examples, best robustness" in line for line in shown)
+    assert shown[-1] == ""  # the line is erased before the outcome is printed

@@ -161,3 +161,18 @@ def test_slice_report_line_appears_in_the_failure(toy):
 def test_wrong_stand_in_is_still_sliced_the_same_way():
     sl = tank_system(stand_in=WrongTank).slice("always(level < 10.0)")
     assert sl.stand_ins == {"tank": "wrong_tank"}
+
+
+def test_an_algebraic_loop_is_refused_when_the_system_is_built():
+    class A(Component):
+        name = "a"
+        reads = ("y",)
+        writes = ("x",)
+
+    class B(Component):
+        name = "b"
+        reads = ("x",)
+        writes = ("y",)
+
+    with pytest.raises(SystemDefinitionError, match="algebraic loop"):
+        System([A(), B()], Space([Float("k", 0, 1)]), duration=1.0)
