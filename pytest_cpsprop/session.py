@@ -248,7 +248,7 @@ def terminal_summary(tr: Any, state: RunState) -> None:
             flag = " (interrupted)" if c["interrupted"] else ""
             tr.write_line(f"{name:<48} {c['runs']:>6} {c['violations']:>20} "
                           f"{c['rate']:>7.1%}{flag}")
-    for nodeid, path in sorted(state.store_paths.items()):
+    for path in sorted(state.store_paths.values()):
         tr.write_line(f"store: {path}")
     for note in sorted(state.notes):
         tr.write_line(f"note: {note}")

@@ -395,8 +395,8 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
             if tick < period:  # first steps: make sure components write what they declare
                 for current, step in due:
                     update(_checked(current, step(t, bus), t))
-            else:
-                for current, step in due:
+            else:  # ``current`` names the component if a step raises
+                for current, step in due:  # noqa: B007
                     out = step(t, bus)
                     if out:
                         update(out)

@@ -66,7 +66,7 @@ def test_surrogate_and_full_model_agree_on_a_fixed_sample(tmp_path):
     violated = sum(r[1] for r in rows)
     assert 5 <= violated <= len(rows) - 5, violated
     # Every violation is a flawed controller outside its deployment band.
-    for s_v, f_v, _, _, c in rows:
+    for _, f_v, _, _, c in rows:
         if f_v:
             assert c["patched"] is False
             assert not c["min_deploy_alt"] <= c["cruise_alt"] <= c["max_deploy_alt"]
