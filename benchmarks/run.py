@@ -242,7 +242,7 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
                      "surrogate_robustness": s.robustness, "full_robustness": f.robustness})
     sur = _median([r["surrogate_s"] for r in rows])
     full = _median([r["full_s"] for r in rows])
-    op, target = TARGETS["surrogate_vs_full"]
+    _, target = TARGETS["surrogate_vs_full"]
     ratio = full / sur
     return {
         "surrogate_s": sur,
@@ -304,7 +304,7 @@ def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
         })
     confirmed = [r["seconds"] for r in rows if r["confirmed"]]
     median = _median(confirmed)
-    op, target = TARGETS["time_to_confirmed_s"]
+    _, target = TARGETS["time_to_confirmed_s"]
     return {
         "median_s": median,
         "target": target,
@@ -388,7 +388,7 @@ def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
     a = _compare(parachute, seeds, cap)
     a["bug"] = "the example's parachute bug (flawed controller, altitude-gated release)"
     b = _compare(band, seeds, cap)
-    op, target = TARGETS["search_vs_random.planted"]
+    _, target = TARGETS["search_vs_random.planted"]
     hidden = local_float_constants(planted.CENTER - planted.WIDTH / 2,
                                    planted.CENTER + planted.WIDTH / 2)
     b.update(hypothesis_local_constants_in_band=hidden)
@@ -517,7 +517,7 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
             times[name].append(once(commands[name]))
     med = {name: _median(ts) for name, ts in times.items()}
     ratio = med["with"] / med["without"]
-    op, target = TARGETS["plugin_overhead"]
+    _, target = TARGETS["plugin_overhead"]
     return {
         "with_s": med["with"],
         "without_s": med["without"],

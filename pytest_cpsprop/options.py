@@ -42,8 +42,8 @@ OPTIONS = (
     Option("cps-max-examples", "surrogate examples per stl test; overrides every "
            "marker's max_examples (default: the marker's, else 100)", "int", None,
            "N", minimum=1),
-    Option("cps-seed", "seed of every search; the same seed reproduces the same "
-           "search (default 0)", "int", 0, "N", minimum=0),
+    Option("cps-seed", "seed of every search (default 0); the same seed and the same "
+           "test selection reproduce the same search", "int", 0, "N", minimum=0),
     Option("cps-no-escalate", "do not run surrogate counterexamples on the full model "
            "(full verdict 'skipped')", "bool", False),
     Option("cps-report", "write a JSON report of every stl test to PATH", "path", None,

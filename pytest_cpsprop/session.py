@@ -221,10 +221,9 @@ def record(state: RunState, report: pytest.TestReport, data: dict | None) -> Non
 
 
 def terminal_summary(tr: Any, state: RunState) -> None:
-    from .report import counterexample_blocks, replay_lines, summary_rows
-
     if state.is_worker or not (state.results or state.notes):
         return
+    from .report import counterexample_blocks, replay_lines, summary_rows
     tr.write_sep("=", "cpsprop")
     for row in summary_rows(state.results):
         tr.write_line(row)
