@@ -11,6 +11,7 @@ markdown_extensions:
   - tables
   - fenced_code
   - admonition
+  - def_list
 nav:
   - Home: index.md
   - Getting started: getting-started.md
