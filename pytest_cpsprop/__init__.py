@@ -22,6 +22,8 @@ _EXPORTS = {
     "parse": "stl", "Property": "stl",
     "CpsError": "errors", "PropertyError": "errors", "SystemDefinitionError": "errors",
     "SpaceError": "errors", "SimulationError": "errors", "TraceError": "errors",
+    "SimulationTimeout": "errors", "ReductionError": "errors", "StoreError": "errors",
+    "fidelity": "fidelity",
     "ConfirmedViolation": "session", "SurrogateMismatch": "session",
     "MissedViolation": "session", "PropertyViolation": "session",
     "FullModelFault": "session", "SurrogateOnlyViolation": "session",

@@ -65,7 +65,7 @@ class Checker:
         self.oracle = Oracle(self.judged, system.period, self.slice.property_params,
                              settings.stl_backend)
         self.seed = test_seed(settings.seed, nodeid)
-        self.timeout = spec.full_timeout or settings.full_timeout
+        self.timeout = settings.pick("full_timeout", spec.full_timeout)
         self.notes: list[str] = []
         self.last_full_trace = None
         self.result = R.CpsResult(
@@ -107,7 +107,7 @@ class Checker:
     # -- the pipeline -----------------------------------------------------------
     def budget(self) -> int:
         s = self.settings
-        n = s.max_examples or self.spec.max_examples or 100
+        n = s.pick("max_examples", self.spec.max_examples) or 100
         return n * s.full_factor if s.full else n
 
     def check(self) -> Checked:
@@ -239,8 +239,7 @@ class Checker:
     def _conform(self, out: Checked) -> None:
         from .escalation import conformance
 
-        n = self.spec.conformance if self.spec.conformance is not None \
-            else self.settings.conformance
+        n = self.settings.pick("conformance", self.spec.conformance)
         if n <= 0:
             return
         report = conformance(self.conformance_configs(n), self.judge_surrogate,

@@ -54,8 +54,8 @@ OPTIONS = (
            "path", ".cpsprop/store", "DIR"),
     Option("cps-stl-backend", "STL evaluator: auto (numpy where supported, else rtamt), "
            "numpy, or rtamt", "choice", "auto", "NAME", choices=BACKENDS),
-    Option("cps-full-timeout", "wall-clock seconds one full-model run may take",
-           "float", 300.0, "SECONDS", minimum=0.0),
+    Option("cps-full-timeout", "wall-clock seconds one full-model run may take (> 0)",
+           "float", 300.0, "SECONDS", minimum=0.001),
     Option("cps-conformance", "configurations in the --cps-full conformance sample "
            "(boundary-biased and random)", "int", 20, "N", minimum=0),
     Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
@@ -97,6 +97,14 @@ class Settings:
     conformance: int = 20
     full_factor: int = 5
     campaign: int | None = None
+    cli: frozenset = frozenset()   # options given on the command line (their dests)
+
+    def pick(self, name: str, marker_value: Any) -> Any:
+        """Precedence for a value a marker can also set: command line, then the
+        marker, then the ini file, then the default."""
+        if f"cps_{name}" in self.cli or marker_value is None:
+            return getattr(self, name)
+        return marker_value
 
     @property
     def profile(self) -> str:
@@ -105,13 +113,14 @@ class Settings:
 
 def resolve(config: pytest.Config) -> Settings:
     values = {opt.dest: _value(config, opt) for opt in OPTIONS}
+    cli = frozenset(o.dest for o in OPTIONS if config.getoption(o.dest) is not None)
     root = Path(config.rootpath)
     for key in ("report", "artifacts", "store"):
         name = "cps_" + key
         if values[name] is not None:
             values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \
                 else Path(values[name])
-    return Settings(**{k[len("cps_"):]: v for k, v in values.items()})
+    return Settings(cli=cli, **{k[len("cps_"):]: v for k, v in values.items()})
 
 
 def _value(config: pytest.Config, opt: Option) -> Any:

@@ -110,10 +110,12 @@ def _check_finite(cols: Mapping[str, Any], names: Sequence[str], trace: "Trace")
         bad = ~np.isfinite(col)
         if bad.any():
             i = int(bad.nonzero()[0][0])
-            raise TraceError(
+            error = TraceError(
                 f"signal {name!r} is {col[i]} at t={i * trace.period:.4f} s in the "
                 f"{trace.fidelity} run (config {_short(trace.config)}); a simulator "
                 f"must produce finite values")
+            error.config = dict(trace.config)  # kept in the store as a crash entry
+            raise error
 
 
 def _short(config: Mapping[str, Any]) -> str:

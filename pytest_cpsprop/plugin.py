@@ -91,6 +91,7 @@ def _cpsprop_check(request: pytest.FixtureRequest):
         from .report import error_message
 
         raise session.CheckError(error_message(checked.result, checked.error))
+    session.warn_problems(checked)
     return checked.result
 
 

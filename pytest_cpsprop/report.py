@@ -87,7 +87,10 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
         lines.append(verdict_line("surrogate", sur) + f"  [{res.examples} examples]")
     lines.append(verdict_line("full", res.full))
     if res.counterexample is not None:
-        how = "worst of the campaign" if res.campaign else "shrunk"
+        how = "worst of the campaign" if res.campaign else (
+            "from the store" if sur is not None and sur.reason.startswith("stored")
+            else "found by the conformance sample" if sur is not None
+            and sur.reason.startswith("found by the conformance") else "shrunk")
         lines.append(f"  counterexample ({how}; YAML to paste into a replay or the store):")
         lines.append(config_yaml(res.counterexample))
     if res.agreement:
@@ -103,12 +106,25 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
         lines.append(f"  stored in: {store_path}")
     for path in res.artifacts:
         lines.append(f"  artifact: {path}")
-    lines.append(f"  reproduce: pytest '{res.nodeid}' --cps-seed={res.seed}")
+    lines.append(f"  reproduce: pytest '{res.nodeid}' {reproduce_flags(res)}")
     return "\n".join(lines)
 
 
+def reproduce_flags(res: R.CpsResult) -> str:
+    """The options that make a new run search exactly as this one did."""
+    flags = [f"--cps-seed={res.seed}"]  # with the same --cps-max-examples, if one was given
+    if res.campaign:
+        flags.append(f"--cps-campaign={res.budget}")
+    if res.profile == "full":
+        flags.append("--cps-full")
+    return " ".join(flags)
+
+
 def error_message(res: R.CpsResult, cause: BaseException) -> str:
-    lines = [f"cpsprop: {type(cause).__name__}: {cause}", f"  property:  {res.property}"]
+    from .session import CheckError
+
+    head = str(cause) if isinstance(cause, CheckError) else f"{type(cause).__name__}: {cause}"
+    lines = [f"cpsprop: {head}", f"  property:  {res.property}"]
     if res.slice:
         lines.append(f"  {res.slice.line}")
     config = getattr(cause, "config", None)

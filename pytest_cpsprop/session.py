@@ -114,19 +114,30 @@ def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> Any:
 
 
 def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
-    """The pipeline for one test, with interrupt safety and clear errors."""
-    from .check import Checker
+    """The pipeline for one test, with interrupt safety and clear errors.
+
+    Always returns a Checked (never raises a user's fault): a problem found
+    before the search starts (no such fixture, a bad System, a property that
+    does not fit it) is a Checked with an error, so it still reaches the JSON
+    report and JUnit, like a crash during the search.
+    """
+    from .check import Checked, Checker
+    from .results import CpsResult
     from .store import INTERRUPTED, Store, new_entry
 
     item = request.node
-    system = get_system(request, spec)
     store = Store(state.settings.store)
     progress = _progress(request.config, item.nodeid)
     try:
+        system = get_system(request, spec)
         checker = Checker(nodeid=item.nodeid, spec=spec, system=system,
                           settings=state.settings, store=store, progress=progress)
-    except CpsError as exc:
-        raise CheckError(f"{item.nodeid}: {exc}") from None
+    except (CheckError, CpsError) as exc:
+        message = str(exc) if isinstance(exc, CheckError) else f"{item.nodeid}: {exc}"
+        result = CpsResult(nodeid=item.nodeid, property=spec.property, name=spec.name,
+                           seed=state.settings.seed, profile=state.settings.profile,
+                           error=message)
+        return Checked(result, error=CheckError(message))
     try:
         try:
             checked = checker.check()
@@ -139,15 +150,20 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
             store.record(item.nodeid, [new_entry(spec.property, config, INTERRUPTED,
                                                  surrogate=rho)])
         raise
-    for problem in checked.problems:
-        warnings.warn(CpspropWarning(problem), stacklevel=1)
     state.notes.update(checker.notes)
-    if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
-        request.session.shouldstop = "cpsprop campaign interrupted"
     if checked.result.full and checked.result.full.reason.endswith("not installed"):
         state.notes.add(f"full model skipped: {checked.result.full.reason}; the surrogate "
                         f"still ran (install the 'full' extra)")
+    if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
+        request.session.shouldstop = "cpsprop campaign interrupted"
     return checked
+
+
+def warn_problems(checked: Any) -> None:
+    """Store problems as named warnings; called once the result is safe on the item,
+    so a ``filterwarnings = error`` run still reports and stores what was found."""
+    for problem in checked.problems:
+        warnings.warn(CpspropWarning(problem), stacklevel=2)
 
 
 def failure_for(result: Any) -> PropertyViolation | None:
@@ -214,10 +230,9 @@ def record(state: RunState, report: pytest.TestReport, data: dict | None) -> Non
     state.results.append(result)
     entries = data.get("entries") or []
     if entries:
-        store = Store(state.settings.store)
-        for problem in store.record(result.nodeid, entries):
-            state.notes.add(problem)
-        state.store_paths[result.nodeid] = str(store.path_for(result.nodeid))
+        path, problems = Store(state.settings.store).record(result.nodeid, entries)
+        state.notes.update(problems)
+        state.store_paths[result.nodeid] = str(path)
 
 
 def terminal_summary(tr: Any, state: RunState) -> None:

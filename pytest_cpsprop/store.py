@@ -71,35 +71,41 @@ class Store:
     # -- reading --------------------------------------------------------------
     def load(self, nodeid: str, prop: str | None = None) -> LoadResult:
         """Entries of ``nodeid`` (for ``prop`` if given), and problems found."""
-        path = self.path_for(nodeid)
-        if not path.exists():
-            return LoadResult([], [])
-        data, problems = _read(path)
-        entries = []
-        for i, entry in enumerate(data.get("entries", []) if data else []):
-            bad = _entry_problem(entry)
-            if bad:
-                problems.append(f"{path}: entry {i + 1} ignored: {bad}")
+        main = self.path_for(nodeid)
+        entries: list[dict[str, Any]] = []
+        problems: list[str] = []
+        # The side file holds what was found while the main file was unreadable.
+        for path in (main, _recovered(main)):
+            if not path.exists():
                 continue
-            if prop is None or entry["property"] == prop:
-                entries.append(entry)
+            data, trouble = _read(path)
+            problems.extend(trouble)
+            for i, entry in enumerate(data.get("entries", []) if data else []):
+                bad = _entry_problem(entry)
+                if bad:
+                    problems.append(f"{path}: entry {i + 1} ignored: {bad}")
+                    continue
+                if prop is None or entry["property"] == prop:
+                    entries.append(entry)
         return LoadResult(entries, problems)
 
     # -- writing --------------------------------------------------------------
-    def record(self, nodeid: str, entries: list[dict[str, Any]]) -> list[str]:
-        """Add or update ``entries`` (matched by key); returns problems seen.
+    def record(self, nodeid: str, entries: list[dict[str, Any]]) -> tuple[Path, list[str]]:
+        """Add or update ``entries`` (matched by key); returns the file written
+        and the problems seen.
 
         A file that cannot be read as a store is never overwritten: the new
-        entries go to a side file next to it, so nothing is lost either way.
+        entries go to a side file next to it (read back by :meth:`load`), so
+        nothing is lost either way.
         """
         if not entries:
-            return []
+            return self.path_for(nodeid), []
         self.root.mkdir(parents=True, exist_ok=True)
         path = self.path_for(nodeid)
         with _locked(self.root):
             data, problems = _read(path) if path.exists() else ({}, [])
             if problems and path.exists() and not data.get("entries"):
-                path = path.with_name(path.stem + ".recovered.yaml")
+                path = _recovered(path)
                 data, _ = _read(path) if path.exists() else ({}, [])
             current = {e.get("key"): e for e in data.get("entries", [])
                        if isinstance(e, dict)}
@@ -115,7 +121,11 @@ class Store:
             doc = {"version": VERSION, "nodeid": nodeid,
                    "entries": [current[k] for k in order]}
             _atomic_write(path, doc)
-        return problems
+        return path, problems
+
+
+def _recovered(path: Path) -> Path:
+    return path.with_name(path.stem + ".recovered.yaml")
 
 
 def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
@@ -193,6 +203,7 @@ def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
         yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=1000)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the store from a CI group
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()

@@ -82,12 +82,16 @@ def test_each_fault_is_an_error_with_a_clear_message(toy):
 
 def test_crash_configuration_is_kept_in_the_store(toy):
     toy.makepyfile(FAULTS)
-    toy.runpytest("-k", "component_raises")
-    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
-    [entry] = yaml.safe_load(path.read_text())["entries"]
-    assert entry["kind"] == "crash"
-    assert entry["config"]["setpoint"] > 6.0
-    assert "ZeroDivisionError" in entry["reason"]
+    toy.runpytest("-k", "component_raises or nan_signal")
+    paths = sorted((toy.path / ".cpsprop" / "store").glob("*.yaml"))
+    entries = {p.name.split("-")[0]: yaml.safe_load(p.read_text())["entries"][0]
+               for p in paths}
+    crash = entries["test_crash_configuration_is_kept_in_the_store.py_test_component_raises"]
+    assert crash["kind"] == "crash"
+    assert crash["config"]["setpoint"] > 6.0
+    assert "ZeroDivisionError" in crash["reason"]
+    nan = entries["test_crash_configuration_is_kept_in_the_store.py_test_nan_signal"]
+    assert nan["kind"] == "crash" and "nan" in nan["reason"]
 
 
 def test_keyboard_interrupt_keeps_the_best_configuration_so_far(toy):

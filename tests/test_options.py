@@ -71,3 +71,28 @@ def test_stl_backend_choice_reaches_the_result(toy):
             assert cps_result.backend == "rtamt"
     """)
     toy.runpytest("-o", "cps_stl_backend=rtamt").assert_outcomes(passed=1)
+
+
+def test_precedence_is_command_line_then_marker_then_ini(toy):
+    toy.makeini("[pytest]\ncps_max_examples = 7\ncps_conformance = 3\n")
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=11,
+                         conformance=2)
+        def test_marker(cps_result, request):
+            cli = request.config.getoption("cps_max_examples")
+            assert cps_result.budget == (int(cli) if cli else 11)
+            assert cps_result.agreement["configs"] == 2
+
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank")
+        def test_ini(cps_result):
+            assert cps_result.agreement["configs"] == 3
+    """)
+    toy.runpytest("--cps-full", "--cps-full-factor=1").assert_outcomes(passed=2)
+    toy.runpytest("--cps-full", "--cps-full-factor=1",
+                  "--cps-max-examples=5").assert_outcomes(passed=2)
+
+
+def test_a_zero_full_timeout_is_refused(pytester):
+    result = pytester.runpytest("--cps-full-timeout=0")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR

@@ -175,3 +175,17 @@ def test_progress_is_shown_on_a_terminal_and_erased(toy, monkeypatch):
     toy.runpytest("-k", "patched")
     assert any("40 examples, best robustness" in line for line in shown)
     assert shown[-1] == ""  # the line is erased before the outcome is printed
+
+
+def test_tests_that_error_before_the_search_are_in_the_json_report(toy):
+    toy.makepyfile("""
+        import pytest
+        @pytest.mark.stl("always(level < 10.0)", system="no_such_fixture")
+        def test_missing():
+            pass
+    """)
+    result = toy.runpytest("--cps-report=r.json")
+    result.assert_outcomes(errors=1)
+    [t] = load(toy.path / "r.json")["tests"]
+    assert t["outcome"] == "error" and t["kind"] == "error"
+    assert "names no fixture" in t["error"]

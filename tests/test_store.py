@@ -135,3 +135,22 @@ def test_writes_are_atomic_no_partial_file_on_failure(tmp_path, monkeypatch):
         pass
     assert store.path_for("t.py::a").read_text() == before
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_corrupt_store_under_warnings_as_errors_still_keeps_new_entries(toy):
+    toy.makepyfile(FLAWED.format(system="tank"))
+    store = toy.path / ".cpsprop" / "store"
+    store.mkdir(parents=True)
+    nodeid = ("test_a_corrupt_store_under_warnings_as_errors_still_keeps_new_entries.py"
+              "::test_tank")
+    bad = store / file_name(nodeid)
+    bad.write_text("{not: [valid\n")
+    result = toy.runpytest("-W", "error::pytest_cpsprop.session.CpspropWarning")
+    result.assert_outcomes(errors=1)  # the warning is an error, as asked...
+    side = bad.with_name(bad.stem + ".recovered.yaml")
+    [entry] = yaml.safe_load(side.read_text())["entries"]  # ...and nothing was lost
+    assert entry["kind"] == "confirmed"
+    assert bad.read_text() == "{not: [valid\n"
+    # The side file is replayed on the next run.
+    result = toy.runpytest("-W", "default")
+    result.stdout.fnmatch_lines([f"*replayed stored {entry['key']}: still_failing*"])
