@@ -39,7 +39,8 @@ def campaign(runs: int, out: Path) -> dict:
     # A fresh store: the experiment measures the space, not what earlier runs found.
     shutil.rmtree(out / "store", ignore_errors=True)
     report = out / "report.json"
-    cmd = [sys.executable, "-m", "pytest", str(HERE), "-q", "-p", "no:cacheprovider",
+    cmd = [sys.executable, "-m", "pytest", str(HERE / "tests" / "test_parachute.py"), "-q",
+           "-p", "no:cacheprovider",
            f"--cps-campaign={runs}", f"--cps-report={report}",
            f"--cps-artifacts={out / 'artifacts'}", f"--cps-store={out / 'store'}"]
     print("$", " ".join(cmd), flush=True)
@@ -100,8 +101,9 @@ def main() -> int:
 
     print(f"\n{'':<22}{'ours':>24}{'paper':>24}")
     rows = {}
-    for t in doc["tests"]:
+    for t in doc["tests"]:  # the two parachute tests, named after their controller
         key = "flawed" if "flawed" in t["nodeid"] else "patched"
+        assert key not in rows, f"two tests map to {key!r}: {t['nodeid']}"
         rows[key] = t
     for key in ("flawed", "patched"):
         t = rows[key]

@@ -388,25 +388,47 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
             current = c
             update(_checked(c, c.reset(dict(config)), t))
         rows.append(sample(bus))
-        check_every = max(1, int(base))  # look at the wall clock once a simulated second
-        for tick in range(n_ticks):
+        append = rows.append
+        # The first hyper-period is checked: components must write what they declare.
+        first = min(period, n_ticks)
+        for tick in range(first):
             t = tick / base
-            due = schedule[tick % period]
-            if tick < period:  # first steps: make sure components write what they declare
-                for current, step in due:
-                    update(_checked(current, step(t, bus), t))
-            else:  # ``current`` names the component if a step raises
-                for current, step in due:  # noqa: B007
-                    out = step(t, bus)
-                    if out:
-                        update(out)
+            for current, step in schedule[tick]:
+                update(_checked(current, step(t, bus), t))
             if (tick + 1) % record_stride == 0:
-                rows.append(sample(bus))
-            if timeout is not None and tick % check_every == 0 \
-                    and _time.perf_counter() - started > timeout:
-                raise SimulationTimeout(
-                    f"{fidelity} run exceeded {timeout:g} s of wall time at "
-                    f"t={t:.3f} s of {seconds:g} s simulated", time=t, config=dict(config))
+                append(sample(bus))
+        # The rest runs in chunks of whole hyper-periods, about a simulated second
+        # each; the wall clock is looked at between chunks. ``current`` names the
+        # component if a step raises.
+        chunk = period * max(1, -(-int(base) // period))
+        if timeout is not None and _time.perf_counter() - started > timeout:
+            _timed_out(fidelity, timeout, t, seconds, config)
+        if period == 1:  # one rate: every component steps, and the bus is sampled, each tick
+            due = schedule[0]
+            for start in range(first, n_ticks, chunk):
+                for tick in range(start, min(start + chunk, n_ticks)):
+                    t = tick / base
+                    for current, step in due:  # noqa: B007
+                        out = step(t, bus)
+                        if out:
+                            update(out)
+                    append(sample(bus))
+                if timeout is not None and _time.perf_counter() - started > timeout:
+                    _timed_out(fidelity, timeout, t, seconds, config)
+        else:
+            recorded = [(tick + 1) % record_stride == 0 for tick in range(period)]
+            for start in range(first, n_ticks, chunk):
+                for tick in range(start, min(start + chunk, n_ticks)):
+                    t = tick / base
+                    phase = tick % period
+                    for current, step in schedule[phase]:  # noqa: B007
+                        out = step(t, bus)
+                        if out:
+                            update(out)
+                    if recorded[phase]:
+                        append(sample(bus))
+                if timeout is not None and _time.perf_counter() - started > timeout:
+                    _timed_out(fidelity, timeout, t, seconds, config)
     except (SimulationError, KeyboardInterrupt):
         raise
     except Exception as exc:
@@ -425,6 +447,13 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
     return Trace(period=1.0 / sample_rate, signals=columns, config=dict(config),
                  fidelity=fidelity, components=tuple(c.label for c in ordered),
                  seconds=_time.perf_counter() - started)
+
+
+def _timed_out(fidelity: str, timeout: float, t: float, seconds: float,
+               config: Mapping[str, Any]) -> None:
+    raise SimulationTimeout(
+        f"{fidelity} run exceeded {timeout:g} s of wall time at "
+        f"t={t:.3f} s of {seconds:g} s simulated", time=t, config=dict(config))
 
 
 def _checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[str, float]:

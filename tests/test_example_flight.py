@@ -28,7 +28,8 @@ from drone.flight import patrol_waypoints  # noqa: E402
 from drone.model import build_system, full_components, ground_config  # noqa: E402
 from drone.parachute import ParachuteRelease  # noqa: E402
 from drone.reduced import (ReducedModes, VerticalFlight, closed_loop_poles,  # noqa: E402
-                           linearized_channel, reduced_vertical_model)
+                           linearized_channel, plant_coefficients, reduced_vertical_model)
+from pytest_cpsprop.reduction import StateSpace  # noqa: E402
 from pytest_cpsprop.system import run  # noqa: E402
 
 RATE = 48.0
@@ -205,25 +206,30 @@ def test_patched_controller_deploys_within_the_delay_and_descends_at_terminal_sp
 # -- the reduced stand-ins against the full model -----------------------------------
 
 #: (config, seconds, altitude tolerance m, battery tolerance in state of charge).
-#: The reduced model leaves out the thrust of horizontal flight, so its battery
-#: drains slower: by about 1.5 % of the power on long legs in still air, up to
-#: about 8 % on a 10 m square in strong wind (many corners, tilt into the wind).
+#: The reduced model flies the patrol with a point mass under the position
+#: controller's own law, so its thrust includes the tilt against drag and the
+#: corner accelerations. What it still leaves out (the attitude and motor
+#: transients at the corners) makes its battery drain a little slower: by
+#: about 0.3 % of the drain on a 50 m square in still air (1.4 % of the power
+#: went unseen before the horizontal channel), about 1.3 % on a 10 m square in
+#: strong wind (8 % before). The errors measured are about a third of the
+#: battery tolerances below.
 COMPARISONS = {
     # healthy: no critical battery in the mission, patrolling a 50 m square
     "cruise": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
-                    waypoint_dist=50.0), 60.0, 0.1, 0.003),
+                    waypoint_dist=50.0), 60.0, 0.1, 0.0004),
     # healthy, the worst case for the battery: tight square, strong wind
     "cruise_tight_windy": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
                                 waypoint_dist=10.0, wind_speed=8.0, wind_dir=120.0,
-                                capacity_mah=3000.0), 60.0, 0.1, 0.0065),
+                                capacity_mah=3000.0), 60.0, 0.1, 0.002),
     # critical from the first step: the two models release at the same time,
     # so the descent itself is compared
     "descent": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
                      patched=True), 10.0, 0.3, 0.0005),
-    # the same in strong wind: the full model's canopy also sees the horizontal
-    # air speed until the vehicle drifts with the wind
+    # the same in strong wind: both canopies also see the horizontal air speed
+    # until the vehicle drifts with the wind
     "descent_windy": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
-                           patched=True, wind_speed=8.0, wind_dir=30.0), 10.0, 0.75, 0.0005),
+                           patched=True, wind_speed=8.0, wind_dir=30.0), 10.0, 0.3, 0.0005),
 }
 
 
@@ -241,6 +247,60 @@ def test_reduced_set_tracks_the_full_model(system, case):
     assert bat_err <= bat_tol
     assert np.array_equal(full.signals["mode"], reduced.signals["mode"])
     assert np.array_equal(full.signals["deployed"], reduced.signals["deployed"])
+
+
+#: (config, max distance m between the two horizontal paths, max relative
+#: error of the mean thrust) for the reduced horizontal channel; the battery
+#: stays above critical for the minute compared
+PATROLS = {
+    "still": (dict(cruise_alt=40.0, waypoint_dist=50.0, battery0=0.16,
+                   battery_critical=0.05), 1.5, 0.005),
+    "tight_windy": (dict(cruise_alt=40.0, waypoint_dist=10.0, wind_speed=8.0,
+                         wind_dir=120.0, battery0=0.16, battery_critical=0.05), 2.5, 0.015),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PATROLS))
+def test_reduced_horizontal_channel_flies_the_mission_patrol(system, case):
+    """VerticalFlight's internal point mass follows the full model's path.
+
+    It writes no position, so it is stepped here by hand and its state read;
+    the full model's x, y come from its trace at the same instants.
+    """
+    overrides, path_tol, thrust_tol = PATROLS[case]
+    config = system.space.complete(overrides)
+    full = simulate(full_components(), config, 60.0)
+    flight = VerticalFlight()
+    first = flight.reset(config)
+    bus = {"sp_z": config["cruise_alt"], "motor_cut": 0.0, "canopy": 0.0}
+    xs, ys, thrust = [flight.x], [flight.y], [first["thrust"]]
+    for k in range(len(full) - 1):
+        out = flight.step(k / RATE, bus)
+        xs.append(flight.x)
+        ys.append(flight.y)
+        thrust.append(out["thrust"])
+    s = full.signals
+    gap = np.hypot(s["x"] - np.array(xs), s["y"] - np.array(ys))
+    assert gap.max() <= path_tol
+    # the patrol was flown: every corner visited, in the mission's order
+    assert flight.waypoints == patrol_waypoints(config["waypoint_dist"])
+    for wx, wy in flight.waypoints:
+        assert np.hypot(np.array(xs) - wx, np.array(ys) - wy).min() <= K.WAYPOINT_RADIUS
+    # horizontal flight costs thrust above hover, as much as in the full model
+    hover = K.MASS * K.GRAVITY
+    assert np.mean(thrust) > 1.005 * hover
+    assert np.mean(thrust) == pytest.approx(s["thrust"].mean(), rel=thrust_tol)
+
+
+def test_horizontal_axes_share_the_residualised_plant():
+    """x' = v, m v' = (F + c_d w) - c_d v: the (z, v) plant with another input."""
+    m, c = K.MASS, K.BODY_DRAG
+    horizontal = StateSpace(np.array([[0.0, 1.0], [0.0, -c / m]]), np.array([[0.0], [1.0 / m]]),
+                            np.eye(2), np.zeros((2, 1)))
+    ad, bd = horizontal.discretize(1.0 / RATE)
+    a01, a11, b0, b1 = plant_coefficients()
+    assert ad == pytest.approx(np.array([[1.0, a01], [0.0, a11]]), rel=1e-12, abs=1e-15)
+    assert bd[:, 0] == pytest.approx([b0, b1], rel=1e-12)
 
 
 def test_vertical_model_is_the_linearised_airframe_with_the_rotor_residualised():

@@ -33,10 +33,11 @@ from . import constants as K
 def electrical_power(thrust: float) -> float:
     """Electrical power (W) drawn to produce ``thrust`` (N) in hover-like flight."""
     t = thrust if thrust > 0.0 else 0.0
-    return t * math.sqrt(t) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
+    return t * _sqrt(t) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
 
 
 _INDUCED = 1.0 / math.sqrt(2.0 * K.RHO * K.TOTAL_DISC_AREA)
+_sqrt = math.sqrt
 
 
 def pack_energy(capacity_mah: float) -> float:
@@ -44,19 +45,44 @@ def pack_energy(capacity_mah: float) -> float:
     return capacity_mah / 1000.0 * 3600.0 * K.NOMINAL_VOLTAGE
 
 
+def _curve_segments() -> tuple[tuple[float, float, float, float, float, float], ...]:
+    """The resting-voltage curve as segments (lo, hi, s0, v0, dv, ds).
+
+    On lo < soc <= hi the cell voltage is ``v0 + dv * (soc - s0) / ds``; the
+    two ends, below the first point and above the last, are constant (dv = 0).
+    """
+    curve = K.CELL_VOLTAGE_CURVE
+    inf = math.inf
+    segments = [(-inf, curve[0][0], 0.0, curve[0][1], 0.0, 1.0)]
+    for (s0, v0), (s1, v1) in zip(curve, curve[1:]):
+        segments.append((s0, s1, s0, v0, v1 - v0, s1 - s0))
+    segments.append((curve[-1][0], inf, 0.0, curve[-1][1], 0.0, 1.0))
+    return tuple(segments)
+
+
+_SEGMENTS = _curve_segments()
+
+
+def _segment(soc: float) -> tuple[float, float, float, float, float, float]:
+    for seg in _SEGMENTS:
+        if soc <= seg[1]:
+            return seg
+    return _SEGMENTS[-1]
+
+
 def resting_voltage(soc: float) -> float:
     """Pack resting voltage at state of charge ``soc`` (piecewise linear)."""
-    curve = K.CELL_VOLTAGE_CURVE
-    if soc <= curve[0][0]:
-        return curve[0][1] * K.CELLS
-    for (s0, v0), (s1, v1) in zip(curve, curve[1:]):
-        if soc <= s1:
-            return (v0 + (v1 - v0) * (soc - s0) / (s1 - s0)) * K.CELLS
-    return curve[-1][1] * K.CELLS
+    _, _, s0, v0, dv, ds = _segment(soc)
+    return (v0 + dv * (soc - s0) / ds) * K.CELLS
 
 
 class BatteryMonitor(Component):
-    """Energy counting from thrust; SoC, terminal voltage and a low warning."""
+    """Energy counting from thrust; SoC, terminal voltage and a low warning.
+
+    The charge only moves by a small amount per step, so the segment of the
+    voltage curve it is on is kept from one step to the next and looked up
+    again only when the charge leaves it.
+    """
 
     name = "battery"
     reads = ("thrust",)
@@ -72,18 +98,28 @@ class BatteryMonitor(Component):
         self.soc = float(config["battery0"])
         self.low = float(config["battery_low"])
         self._drain = 1.0 / (self.rate * pack_energy(float(config["capacity_mah"])))
+        self._seg = _segment(self.soc)
         return self._publish(K.AVIONICS_POWER)
 
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
         power = electrical_power(bus["thrust"])
         soc = self.soc - power * self._drain
-        self.soc = soc if soc > 0.0 else 0.0
+        self.soc = soc = soc if soc > 0.0 else 0.0
         return self._publish(power)
 
     def _publish(self, power: float) -> dict[str, float]:
+        soc = self.soc
+        seg = self._seg
+        if not seg[0] < soc <= seg[1]:
+            self._seg = seg = _segment(soc)
+        _, _, s0, v0, dv, ds = seg
+        rest = (v0 + dv * (soc - s0) / ds) * _CELLS
         out = self._out
-        rest = resting_voltage(self.soc)
-        out["battery"] = self.soc
-        out["battery_voltage"] = rest - power / rest * K.PACK_RESISTANCE
-        out["battery_warning"] = 1.0 if self.soc < self.low else 0.0
+        out["battery"] = soc
+        out["battery_voltage"] = rest - power / rest * _RESISTANCE
+        out["battery_warning"] = 1.0 if soc < self.low else 0.0
         return out
+
+
+_CELLS = K.CELLS
+_RESISTANCE = K.PACK_RESISTANCE

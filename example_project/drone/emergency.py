@@ -59,11 +59,12 @@ class EmergencyController(Component):
         return self._out
 
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
-        if self.released:
+        # the battery test first: it is what is false on nearly every step
+        if self.released or bus["battery"] > self.critical:
             return None
         altitude = bus["altitude"]
-        airborne = bus["mode"] in K.POWERED_FLIGHT_MODES and altitude > K.AIRBORNE_ALT
-        if not airborne or bus["battery"] > self.critical:
+        airborne = altitude > K.AIRBORNE_ALT and bus["mode"] in K.POWERED_FLIGHT_MODES
+        if not airborne:
             return None
         if self.patched or self.band[0] <= altitude <= self.band[1]:
             return self._release(t)

@@ -35,8 +35,8 @@ from . import constants as K
 from .constants import GOTO, IDLE, LAND, PARACHUTE, TAKE_OFF
 
 __all__ = ["IDLE", "TAKE_OFF", "GOTO", "LAND", "PARACHUTE", "MissionManager",
-           "PositionController", "AttitudeController", "Mixer", "VerticalChannel",
-           "patrol_waypoints", "HOME"]
+           "PositionController", "AttitudeController", "Mixer", "PositionLaw",
+           "patrol_waypoints", "waypoint_reached", "HOME"]
 
 HOME = (0.0, 0.0)
 
@@ -45,6 +45,16 @@ def patrol_waypoints(extent: float) -> tuple[tuple[float, float], ...]:
     """The survey square flown from home: out along x, across, back, home."""
     d = float(extent)
     return ((d, 0.0), (d, d), (0.0, d), HOME)
+
+
+def waypoint_reached(x: float, y: float, altitude: float, waypoint: tuple[float, float],
+                     cruise_alt: float) -> bool:
+    """Within WAYPOINT_RADIUS of ``waypoint`` horizontally and 1 m of ``cruise_alt``."""
+    dx, dy = x - waypoint[0], y - waypoint[1]
+    return dx * dx + dy * dy <= _WAYPOINT_RADIUS_SQ and abs(altitude - cruise_alt) <= 1.0
+
+
+_WAYPOINT_RADIUS_SQ = K.WAYPOINT_RADIUS ** 2
 
 
 def _clip(v: float, lo: float, hi: float) -> float:
@@ -121,10 +131,8 @@ class MissionManager(Component):
             self._out["armed"] = 0.0
             return self._out
         if mode == GOTO:
-            wx, wy = self.waypoints[self.index]
-            dx, dy = bus["x"] - wx, bus["y"] - wy
-            if dx * dx + dy * dy <= K.WAYPOINT_RADIUS ** 2 \
-                    and abs(bus["altitude"] - self.cruise_alt) <= 1.0:
+            if waypoint_reached(bus["x"], bus["y"], bus["altitude"],
+                                self.waypoints[self.index], self.cruise_alt):
                 self.index += 1
                 if self.index == len(self.waypoints):
                     if not self.loop:
@@ -161,39 +169,96 @@ class MissionManager(Component):
         return None
 
 
-class VerticalChannel:
-    """The altitude loop of the position controller, on its own.
+# Bounds of the velocity integrals (anti-windup) and the tilt limit, once.
+_VZ_LIMIT = K.VEL_I_LIMIT / K.VEL_KI_Z
+_VXY_LIMIT = K.VEL_I_LIMIT / K.VEL_KI_XY
+_TAN_MAX_TILT = math.tan(K.MAX_TILT)
 
-    Altitude error -> climb-rate set point (limited to MAX_CLIMB / MAX_SINK,
-    or the landing descent) -> PI on the climb-rate error -> vertical
-    acceleration command. Kept separate because the reduced vertical model
-    (``reduced.VerticalFlight``) runs exactly this law in closed loop.
+
+class PositionLaw:
+    """The position controller's control law, on its own.
+
+    Kept apart from ``PositionController`` because the reduced model
+    (``reduced.VerticalFlight``) runs exactly this law in closed loop. Per
+    control step of ``dt`` seconds:
+
+    * horizontal: position error -> velocity set point (``POS_KP_XY``,
+      limited in norm to ``MAX_SPEED_XY``) -> PI on the velocity error
+      (``VEL_KP_XY``, ``VEL_KI_XY``, each integral term bounded by
+      ``VEL_I_LIMIT``) -> acceleration, limited in norm to ``MAX_ACCEL_XY``;
+    * vertical: altitude error -> climb-rate set point (``POS_KP_Z``, limited
+      to ``MAX_CLIMB`` / ``MAX_SINK``, or the landing descent) -> PI on the
+      climb-rate error (``VEL_KP_Z``, ``VEL_KI_Z``) -> acceleration, limited to
+      ``MAX_ACCEL_DOWN`` / ``MAX_ACCEL_UP``;
+    * thrust vector f = m (a + g e_z), its horizontal part scaled down to
+      ``MAX_TILT`` from vertical, and the thrust |f| clipped to
+      [``MIN_THRUST``, ``MAX_TOTAL_THRUST``] (the mixer's maximum).
+
+    One method for the three: it runs on every control step of the
+    surrogate, where each Python call counts.
     """
 
-    __slots__ = ("dt", "integral")
+    __slots__ = ("dt", "ix", "iy", "iz")
 
     def __init__(self, dt: float) -> None:
         self.dt = dt
-        self.integral = 0.0
+        self.ix = self.iy = self.iz = 0.0
 
     def reset(self) -> None:
-        self.integral = 0.0
+        self.ix = self.iy = self.iz = 0.0
 
-    def accel(self, z_sp: float, z: float, vz: float, landing: bool) -> float:
+    def thrust(self, sp_x: float, sp_y: float, sp_z: float, x: float, y: float, z: float,
+               vx: float, vy: float, vz: float,
+               landing: bool) -> tuple[float, float, float, float]:
+        """(fx, fy, fz, thrust): the tilt-limited thrust vector and its clipped norm."""
+        dt = self.dt
+        # horizontal: position -> velocity set point, limited in norm
+        vsx = K.POS_KP_XY * (sp_x - x)
+        vsy = K.POS_KP_XY * (sp_y - y)
+        speed = math.hypot(vsx, vsy)
+        if speed > K.MAX_SPEED_XY:
+            k = K.MAX_SPEED_XY / speed
+            vsx *= k
+            vsy *= k
+        ex, ey = vsx - vx, vsy - vy
+        lim = _VXY_LIMIT
+        ix = self.ix + ex * dt
+        self.ix = ix = -lim if ix < -lim else lim if ix > lim else ix
+        iy = self.iy + ey * dt
+        self.iy = iy = -lim if iy < -lim else lim if iy > lim else iy
+        ax = K.VEL_KP_XY * ex + K.VEL_KI_XY * ix
+        ay = K.VEL_KP_XY * ey + K.VEL_KI_XY * iy
+        acc = math.hypot(ax, ay)
+        if acc > K.MAX_ACCEL_XY:
+            k = K.MAX_ACCEL_XY / acc
+            ax *= k
+            ay *= k
+        # vertical: altitude -> climb-rate set point -> PI
         if landing:
             v_sp = -_clip(0.5 * z, K.LAND_SPEED, K.MAX_SINK)
         else:
-            v_sp = _clip(K.POS_KP_Z * (z_sp - z), -K.MAX_SINK, K.MAX_CLIMB)
+            v_sp = K.POS_KP_Z * (sp_z - z)
+            v_sp = -K.MAX_SINK if v_sp < -K.MAX_SINK else \
+                K.MAX_CLIMB if v_sp > K.MAX_CLIMB else v_sp
         err = v_sp - vz
-        limit = K.VEL_I_LIMIT / K.VEL_KI_Z
-        self.integral = _clip(self.integral + err * self.dt, -limit, limit)
-        a = K.VEL_KP_Z * err + K.VEL_KI_Z * self.integral
-        return _clip(a, -K.MAX_ACCEL_DOWN, K.MAX_ACCEL_UP)
-
-
-def vertical_thrust(a_z: float) -> float:
-    """Total thrust for a vertical acceleration command, within the limits."""
-    return _clip(K.MASS * (a_z + K.GRAVITY), K.MIN_THRUST, K.MAX_TOTAL_THRUST)
+        lim = _VZ_LIMIT
+        iz = self.iz + err * dt
+        self.iz = iz = -lim if iz < -lim else lim if iz > lim else iz
+        az = K.VEL_KP_Z * err + K.VEL_KI_Z * iz
+        az = -K.MAX_ACCEL_DOWN if az < -K.MAX_ACCEL_DOWN else \
+            K.MAX_ACCEL_UP if az > K.MAX_ACCEL_UP else az
+        # thrust vector, tilt-limited
+        fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
+        fh = math.hypot(fx, fy)
+        fh_max = fz * _TAN_MAX_TILT
+        if fh > fh_max:
+            k = fh_max / fh
+            fx *= k
+            fy *= k
+        thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
+        thrust = K.MIN_THRUST if thrust < K.MIN_THRUST else \
+            K.MAX_TOTAL_THRUST if thrust > K.MAX_TOTAL_THRUST else thrust
+        return fx, fy, fz, thrust
 
 
 class PositionController(Component):
@@ -209,11 +274,10 @@ class PositionController(Component):
 
     def __init__(self) -> None:
         self._out = dict.fromkeys(self.writes, 0.0)
-        self.vertical = VerticalChannel(1.0 / self.rate)
+        self.law = PositionLaw(1.0 / self.rate)
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
-        self.ix = self.iy = 0.0
-        self.vertical.reset()
+        self.law.reset()
         self.yaw_hold = 0.0
         out = self._out
         out["roll_sp"] = out["pitch_sp"] = 0.0
@@ -225,42 +289,15 @@ class PositionController(Component):
         out = self._out
         mode = bus["mode"]
         if mode == IDLE or mode == PARACHUTE:
-            self.ix = self.iy = 0.0
-            self.vertical.reset()
+            self.law.reset()
             self.yaw_hold = bus["yaw"]
             out["thrust_sp"] = 0.0
             out["roll_sp"] = out["pitch_sp"] = 0.0
             out["yaw_sp"] = self.yaw_hold
             return out
-        dt = 1.0 / self.rate
-        # horizontal: position -> velocity set point, limited in norm
-        vsx = K.POS_KP_XY * (bus["sp_x"] - bus["x"])
-        vsy = K.POS_KP_XY * (bus["sp_y"] - bus["y"])
-        speed = math.hypot(vsx, vsy)
-        if speed > K.MAX_SPEED_XY:
-            vsx *= K.MAX_SPEED_XY / speed
-            vsy *= K.MAX_SPEED_XY / speed
-        ex, ey = vsx - bus["vx"], vsy - bus["vy"]
-        ilim = K.VEL_I_LIMIT / K.VEL_KI_XY
-        self.ix = _clip(self.ix + ex * dt, -ilim, ilim)
-        self.iy = _clip(self.iy + ey * dt, -ilim, ilim)
-        ax = K.VEL_KP_XY * ex + K.VEL_KI_XY * self.ix
-        ay = K.VEL_KP_XY * ey + K.VEL_KI_XY * self.iy
-        acc = math.hypot(ax, ay)
-        if acc > K.MAX_ACCEL_XY:
-            ax *= K.MAX_ACCEL_XY / acc
-            ay *= K.MAX_ACCEL_XY / acc
-        az = self.vertical.accel(bus["sp_z"], bus["altitude"], bus["climb_rate"],
-                                 mode == LAND)
-        # thrust vector, tilt-limited
-        fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
-        fh = math.hypot(fx, fy)
-        fh_max = fz * math.tan(K.MAX_TILT)
-        if fh > fh_max:
-            fx *= fh_max / fh
-            fy *= fh_max / fh
-        thrust = _clip(math.sqrt(fx * fx + fy * fy + fz * fz), K.MIN_THRUST,
-                       K.MAX_TOTAL_THRUST)
+        fx, fy, fz, thrust = self.law.thrust(
+            bus["sp_x"], bus["sp_y"], bus["sp_z"], bus["x"], bus["y"], bus["altitude"],
+            bus["vx"], bus["vy"], bus["climb_rate"], mode == LAND)
         # attitude whose body z axis points along the thrust vector at yaw_hold
         psi = self.yaw_hold
         c, s = math.cos(psi), math.sin(psi)
@@ -396,3 +433,4 @@ class Mixer(Component):
         w = [math.sqrt(_clip(b + scale * d, 0.0, fmax) / kf) for b, d in zip(base, yaw)]
         out["w1"], out["w2"], out["w3"], out["w4"] = w
         return out
+

@@ -5,8 +5,10 @@ Two components replace parts of the full model when a property needs only
 
 ``VerticalFlight`` (stands in for ``airframe``)
     The vertical closed loop -- altitude controller, attitude loop, mixer,
-    rotors, rigid body -- reduced to the altitude and climb rate. Derived
-    below from the full model's constants; nothing is tuned by hand.
+    rotors, rigid body -- reduced to the altitude and climb rate, plus a
+    horizontal point mass flying the patrol, for the thrust that horizontal
+    flight costs (the battery integrates it). Derived below from the full
+    model's constants and control laws; nothing is tuned by hand.
 ``ReducedModes`` (stands in for ``mission``)
     The mode machine restricted to the modes a property run can visit,
     Q_phi = {GOTO, PARACHUTE}: it starts in GOTO at ``cruise_alt`` and
@@ -54,31 +56,82 @@ its inverse cancel, and what is left is Newton's law with the commanded
 thrust. That continuous model is discretised exactly for the zero-order hold
 of the 48 Hz flight software (``StateSpace.discretize``: the matrix
 exponential of [[A~, B~], [0, 0]] h, h = 1/48 s), and closed with the
-position controller's own vertical law (``flight.VerticalChannel``: the
+position controller's own vertical law (``flight.PositionLaw``: the
 POS_KP_Z, VEL_KP_Z, VEL_KI_Z gains and the climb / sink / acceleration
-limits) and thrust limits (``flight.vertical_thrust``: MIN_THRUST and
-MAX_TOTAL_THRUST = 4 KF W_MAX^2, the mixer's). The thrust written for the
-battery is T_c = m (g + a_z), clipped.
+limits) and thrust limits (MIN_THRUST and MAX_TOTAL_THRUST = 4 KF W_MAX^2,
+the mixer's). The discretised plant keeps
+the structure of a double integrator with drag, z+ = z + a01 v + b0 u,
+v+ = a11 v + b1 u (``plant_coefficients`` checks it).
+
+The horizontal channel: the thrust of flying the patrol
+------------------------------------------------------
+The vertical channel alone sees only the thrust that holds altitude, m g.
+The full model also flies the survey square, and the position controller
+then asks for a thrust vector m (a_des + g e_z) whose horizontal part pays
+for the body drag in the air-relative velocity and for the accelerations at
+the corners; its norm is what the rotors produce and what the battery
+integrates (momentum-theory power goes as T^1.5, so the 1-8 % extra thrust
+of horizontal flight is a 1.5-12 % extra drain). ``VerticalFlight`` therefore
+also flies the patrol with a horizontal point mass, built from the same
+pieces:
+
+* The airframe's translational dynamics, all three axes, are
+  ``m p'' = T b3 - m g e_z - c_d (p' - w)``, with b3 the body z axis,
+  ``c_d = BODY_DRAG`` the same on every axis and ``w = (w_x, w_y, 0)`` the
+  constant wind of ``airframe.wind_vector(wind_speed, wind_dir)``.
+* The attitude loop is residualised like the rotor speed: its poles are
+  near -7.9 +/- 3.6j rad/s (``ATT_WN_RP`` = 9 rad/s, ``ATT_ZETA`` = 0.9, with
+  the integral ``ATT_KI_RATIO``), the horizontal velocity loop's near -1 +/-
+  0.9j and -0.2 rad/s (``POS_KP_XY``, ``VEL_KP_XY``, ``VEL_KI_XY`` and the
+  drag c_d / m), so b3 is taken as the commanded direction: ``T b3 = F``, the
+  controller's force vector ``f = m (a_des + g e_z)`` (tilt-limited to
+  ``MAX_TILT``) scaled to the clipped thrust ``T_c`` (``F = f`` unless ``T_c``
+  is clipped, which the acceleration limits rule out in practice). The motor lag is residualised as above (T = T_c).
+* Each horizontal axis is then ``x' = v_x``, ``m v_x' = (F_x + c_d w_x) - c_d
+  v_x``: the residualised vertical plant exactly, with input ``F_x + c_d w_x``
+  in place of ``T_c - m g`` (the drag is isotropic). All three axes step with
+  the same discretised matrices, the vertical one with ``u = F_z - m g``;
+  at level flight F = (0, 0, T_c) and the vertical channel is as before.
+* ``a_des``, f and T_c come from the position controller's own law,
+  ``flight.PositionLaw`` (horizontally ``POS_KP_XY``, ``MAX_SPEED_XY``,
+  ``VEL_KP_XY``, ``VEL_KI_XY``, ``VEL_I_LIMIT``, ``MAX_ACCEL_XY`` towards the
+  current waypoint; vertically the gains above towards ``sp_z``; the tilt
+  and thrust limits), the same object ``position_ctrl`` runs. The waypoints are
+  the mission's (``flight.patrol_waypoints(waypoint_dist)``, flown in a loop
+  as the mission flies them started airborne), switched when
+  ``flight.waypoint_reached`` holds for the model's own position and altitude.
+
+No gain is new and none is fitted: the drag compensation is not a formula of
+its own but what the velocity integrators settle to, as in the full
+controller. On a straight leg at speed V with an along-track wind w_a, the
+integral settles at ``a = c_d (V - w_a) / m``, so
+``T_c = m sqrt(g^2 + (c_d (V - w_a) / m)^2)`` (times the cross-wind share);
+at the corners ``|a_des|`` reaches ``MAX_ACCEL_XY``, ``T_c`` up to
+``m sqrt(g^2 + 4^2)``, 8 % above hover.
 
 Under ``motor_cut`` the rotors give no thrust and the model is nonlinear
-(canopy drag F = canopy * 0.5 rho Cd A |v| v, the airframe's model, on the
-vertical velocity only)::
+(canopy drag F = canopy * 0.5 rho Cd A |v_air| v_air, the airframe's model,
+on the three-dimensional air-relative velocity v_air = p' - w)::
 
-    m v' = -m g - c_d v - canopy * CANOPY_K |v| v
+    m p'' = -m g e_z - (c_d + canopy * CANOPY_K |v_air|) v_air
 
 integrated at the physics rate (five sub-steps per control step, the
-semi-implicit Euler that PyBullet uses). On touching the ground the model
-stops, as the airframe does.
+semi-implicit Euler that PyBullet uses). The horizontal air speed at the cut
+(cruise speed, wind) adds to the canopy drag until the vehicle drifts with
+the wind, as in the full model. On touching the ground the model stops, as
+the airframe does.
 
 What the reduction leaves out, and so where the surrogate differs from the
-full model: the extra thrust for horizontal flight (tilt against body drag
-and during accelerations: a few percent of power in strong wind, which the
-battery integrates), the altitude dips the lateral manoeuvres cause, the
-motor spin-down after a cut, and the horizontal air speed that adds to the
-canopy drag while the vehicle drifts up to wind speed. ``closed_loop_poles``
-compares the closed loop with and without the rotor state;
-``example_project/fidelity.py`` measures the difference against the full
-PyBullet model on the parachute property's signals.
+full model: the attitude and motor transients (the tilt lags the command by
+a few hundredths of a second, so the full model's thrust at the corners is
+spread a little differently, and its corners are rounded slightly
+differently), the altitude dips the lateral manoeuvres cause while the tilt
+settles, the tumble and motor spin-down after a cut (the attitude does not
+matter to the translational drag, which is isotropic, but the rotors keep
+pushing for about 0.1 s). ``closed_loop_poles`` compares the closed loop with
+and without the rotor state; ``example_project/fidelity.py`` measures the
+difference against the full PyBullet model on the parachute property's
+signals.
 """
 
 from __future__ import annotations
@@ -93,8 +146,9 @@ from pytest_cpsprop.reduction import StateSpace, linearize, residualize
 from pytest_cpsprop.system import Component
 
 from . import constants as K
+from .airframe import wind_vector
 from .constants import GOTO, PARACHUTE
-from .flight import VerticalChannel, vertical_thrust
+from .flight import PositionLaw, patrol_waypoints, waypoint_reached
 
 CONTROL_DT = 1.0 / K.CONTROL_RATE
 PHYSICS_SUBSTEPS = int(round(K.PHYSICS_RATE / K.CONTROL_RATE))
@@ -156,6 +210,20 @@ def reduced_vertical_plant(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarra
     return reduced_vertical_model().discretize(h)
 
 
+def plant_coefficients(h: float = CONTROL_DT) -> tuple[float, float, float, float]:
+    """(a01, a11, b0, b1) of the discretised (z, v) plant, one control period.
+
+    z' = v makes the exact discretisation [[1, a01], [0, a11]]: checked here,
+    so that the stand-in can step z+ = z + a01 v + b0 u, v+ = a11 v + b1 u
+    without the products by 1 and 0.
+    """
+    ad, bd = reduced_vertical_plant(h)
+    if abs(ad[0, 0] - 1.0) > 1e-12 or abs(ad[1, 0]) > 1e-12:
+        raise ReductionError(f"the discretised (z, v) plant is not a double integrator "
+                             f"with drag: {ad.tolist()}")
+    return float(ad[0, 1]), float(ad[1, 1]), float(bd[0, 0]), float(bd[1, 0])
+
+
 def closed_loop_poles(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """Discrete closed-loop poles of the altitude loop, (full, reduced).
 
@@ -188,27 +256,43 @@ def closed_loop_poles(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
 
 # -- the stand-ins ----------------------------------------------------------------
 class VerticalFlight(Component):
-    """Reduced vertical closed loop: altitude, climb rate and thrust."""
+    """Reduced flight: altitude, climb rate and the thrust of flying the patrol.
+
+    The vertical closed loop of the derivation above, plus the horizontal
+    point mass that flies the mission's patrol square so that ``thrust`` is
+    the full controller's |m (a_des + g e_z)|. It writes only the vertical
+    signals: the horizontal state stays inside (nothing in a parachute slice
+    reads a position), so the slice keeps dropping the control chain.
+    """
 
     name = "vertical_flight"
     reads = ("sp_z", "motor_cut", "canopy")
     writes = ("altitude", "climb_rate", "thrust")
-    params = ("cruise_alt",)
+    params = ("cruise_alt", "waypoint_dist", "wind_speed", "wind_dir")
     rate = K.CONTROL_RATE
     feedthrough = False
-    state = ("altitude", "climb_rate", "int_vz")
+    state = ("altitude", "climb_rate", "int_vz", "x", "y", "vx", "vy", "int_vx", "int_vy",
+             "waypoint_index")
 
     def __init__(self) -> None:
         ad, bd = reduced_vertical_plant(CONTROL_DT)
         self.ad, self.bd = ad, bd
-        (self._a00, self._a01), (self._a10, self._a11) = ad.tolist()
-        self._b0, self._b1 = (float(v) for v in bd[:, 0])
-        self.law = VerticalChannel(CONTROL_DT)
+        self._plant = plant_coefficients(CONTROL_DT)
+        self.law = PositionLaw(CONTROL_DT)
+        self._thrust = self.law.thrust
         self._out = dict.fromkeys(self.writes, 0.0)
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
-        self.z = float(config["cruise_alt"])
+        self.cruise_alt = float(config["cruise_alt"])
+        self.z = self.cruise_alt
         self.v = 0.0
+        self.x = self.y = self.vx = self.vy = 0.0
+        self.waypoints = patrol_waypoints(config["waypoint_dist"])
+        self.index = 0
+        self.target = self.waypoints[0]
+        self.wind = wind_vector(float(config["wind_speed"]), float(config["wind_dir"]))
+        # the wind enters each horizontal axis as a constant force c_d w
+        self._wind_force = (K.BODY_DRAG * self.wind[0], K.BODY_DRAG * self.wind[1])
         self.landed = False
         self.law.reset()
         out = self._out
@@ -221,11 +305,29 @@ class VerticalFlight(Component):
             return None
         out = self._out
         if bus["motor_cut"] < 0.5:
-            thrust = vertical_thrust(self.law.accel(bus["sp_z"], self.z, self.v, False))
-            u = thrust - K.MASS * K.GRAVITY
-            z, v = self.z, self.v
-            self.z = self._a00 * z + self._a01 * v + self._b0 * u
-            self.v = self._a10 * z + self._a11 * v + self._b1 * u
+            x, y, z = self.x, self.y, self.z
+            vx, vy, v = self.vx, self.vy, self.v
+            target = self.target
+            if waypoint_reached(x, y, z, target, self.cruise_alt):
+                self.index = (self.index + 1) % len(self.waypoints)
+                self.target = target = self.waypoints[self.index]
+            fx, fy, fz, thrust = self._thrust(target[0], target[1], bus["sp_z"], x, y, z,
+                                              vx, vy, v, False)
+            if thrust == K.MIN_THRUST or thrust == K.MAX_TOTAL_THRUST:
+                # possibly clipped: the rotors give T_c along the commanded direction
+                scale = thrust / math.sqrt(fx * fx + fy * fy + fz * fz)
+                fx, fy, fz = fx * scale, fy * scale, fz * scale
+            a01, a11, b0, b1 = self._plant
+            wfx, wfy = self._wind_force
+            u = fz - _WEIGHT
+            self.z = z + a01 * v + b0 * u
+            self.v = a11 * v + b1 * u
+            u = fx + wfx
+            self.x = x + a01 * vx + b0 * u
+            self.vx = a11 * vx + b1 * u
+            u = fy + wfy
+            self.y = y + a01 * vy + b0 * u
+            self.vy = a11 * vy + b1 * u
         else:
             thrust = 0.0
             self._fall(bus["canopy"])
@@ -233,19 +335,33 @@ class VerticalFlight(Component):
         return out
 
     def _fall(self, canopy: float) -> None:
+        """Unpowered flight, body and canopy drag on the air-relative velocity."""
         dt = CONTROL_DT / PHYSICS_SUBSTEPS
         inv_m = 1.0 / K.MASS
         ck = canopy * K.CANOPY_K
-        z, v = self.z, self.v
+        cd = K.BODY_DRAG
+        wx, wy = self.wind
+        x, y, z = self.x, self.y, self.z
+        vx, vy, v = self.vx, self.vy, self.v
         for _ in range(PHYSICS_SUBSTEPS):
-            drag = (K.BODY_DRAG + ck * abs(v)) * v
-            v += (-K.GRAVITY - drag * inv_m) * dt
+            rx, ry = vx - wx, vy - wy
+            k = (cd + ck * math.sqrt(rx * rx + ry * ry + v * v)) * inv_m
+            vx -= k * rx * dt
+            vy -= k * ry * dt
+            v += (-K.GRAVITY - k * v) * dt
+            x += vx * dt
+            y += vy * dt
             z += v * dt
             if z <= 0.0:
                 z, v = 0.0, 0.0
+                vx, vy = 0.0, 0.0
                 self.landed = True
                 break
-        self.z, self.v = z, v
+        self.x, self.y, self.z = x, y, z
+        self.vx, self.vy, self.v = vx, vy, v
+
+
+_WEIGHT = K.MASS * K.GRAVITY
 
 
 class ReducedModes(Component):
