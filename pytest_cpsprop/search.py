@@ -48,6 +48,11 @@ class Outcome:
 
 ProgressFn = Callable[[int, float], None]
 
+#: Examples of the first Hypothesis phase: enough for a few distinct starting
+#: points of robustness descent, few enough that a narrow failure region is
+#: reached by descent long before sampling would stumble on it.
+EXPLORE = 10
+
 
 class Search:
     """Search the surrogate of one property for a violating configuration."""
@@ -61,6 +66,7 @@ class Search:
         self.max_examples = max_examples
         self.progress = progress
         self.outcome = Outcome()
+        self._starts: list[tuple[dict[str, Any], float]] = []  # lowest robustness seen
 
     def _fixed(self) -> dict[str, Any]:
         defaults = self.space.defaults()
@@ -74,6 +80,8 @@ class Search:
         if rho < out.best_robustness:
             out.best_robustness = rho
             out.best_config = dict(config)
+        self._starts = sorted([*self._starts, (dict(config), rho)],
+                              key=lambda s: s[1])[:3]
         if self.progress is not None:
             self.progress(out.examples, out.best_robustness)
         return judgement
@@ -91,14 +99,40 @@ class Search:
                         suppress_health_check=list(HealthCheck))
 
     def falsify(self) -> Outcome:
-        """Find and shrink one violation; stop at the first one."""
+        """Find and shrink one violation; stop at the first one.
+
+        Three phases share the budget: Hypothesis explores (``EXPLORE``
+        examples), robustness descent starts from the lowest-robustness
+        configurations seen (up to half the budget), and Hypothesis goes on
+        with the rest, targeting low robustness. A violation found by
+        Hypothesis is shrunk by Hypothesis; one found by descent is simplified
+        by :func:`~pytest_cpsprop.descent.simplify`.
+        """
+        started = time.perf_counter()
+        out = self.outcome
+        try:
+            first = min(self.max_examples, EXPLORE)
+            if self._hypothesis(first, self.seed) or out.crash is not None:
+                return out
+            if self._descent(self.max_examples // 2 - out.examples):
+                return out
+            rest = self.max_examples - out.examples
+            if rest > 0:
+                self._hypothesis(rest, self.seed + 1)
+            return out
+        finally:
+            out.seconds = time.perf_counter() - started
+            if out.counterexample is None and out.robustness is None:
+                out.robustness = out.best_robustness if out.examples else None
+
+    def _hypothesis(self, budget: int, seed_value: int) -> bool:
+        """One Hypothesis run; True when it found (and shrank) a violation."""
         from hypothesis import given, seed, target
 
-        started = time.perf_counter()
         last: dict[str, Any] = {}
 
-        @seed(self.seed)
-        @self._settings(self.max_examples)
+        @seed(seed_value)
+        @self._settings(budget)
         @given(self.space.strategy(fixed=self._fixed()))
         def probe(config):
             judgement = self._observe(config)
@@ -114,6 +148,7 @@ class Search:
             out.counterexample = v.config
             out.robustness = v.robustness
             out.first_violation_s = last.get("first")
+            return True
         except (SimulationError, CpsError) as exc:
             out.crash = exc
         except KeyboardInterrupt:
@@ -121,11 +156,27 @@ class Search:
             raise
         except Exception as exc:
             _reraise_flaky(exc, out)
-        finally:
-            out.seconds = time.perf_counter() - started
-        if out.counterexample is None and out.robustness is None:
-            out.robustness = out.best_robustness if out.examples else None
-        return out
+        return False
+
+    def _descent(self, budget: int) -> bool:
+        """Robustness descent from the best starts; True when it found a violation."""
+        from .descent import Budget, descend_from, numeric, simplify
+
+        names = numeric(self.space, self.free)
+        if budget <= 0 or not names or not self._starts:
+            return False
+        allowance = Budget(budget)
+        found = descend_from(self.space, names, list(self._starts), self._observe,
+                             allowance)
+        if found is None:
+            return False
+        config, judgement = simplify(self.space, self.free, *found, self._observe,
+                                     Budget(max(allowance.left, 20)))
+        out = self.outcome
+        out.counterexample = dict(config)
+        out.robustness = judgement.robustness
+        out.first_violation_s = judgement.first_violation_s
+        return True
 
     def campaign(self, runs: int) -> Outcome:
         """Keep searching past the first violation; collect distinct violations.

@@ -125,6 +125,7 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
     from .results import CpsResult
     from .store import INTERRUPTED, Store, new_entry
 
+    _import_the_pipeline()
     item = request.node
     store = Store(state.settings.store)
     progress = _progress(request.config, item.nodeid)
@@ -157,6 +158,26 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
     if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
         request.session.shouldstop = "cpsprop campaign interrupted"
     return checked
+
+
+_PIPELINE = ("artifacts", "check", "descent", "escalation", "fidelity", "oracle",
+             "reduction", "report", "results", "search", "slicing", "space", "stl",
+             "store", "system")
+
+
+def _import_the_pipeline() -> None:
+    """Import every module of the pipeline before the first search.
+
+    Hypothesis draws a share of its numbers from literals of the "local"
+    modules loaded at that moment (an editable install of this plugin counts
+    as local), so which modules happen to be loaded must not depend on which
+    tests ran before in this process: that keeps a seed's search the same in a
+    serial run and on any xdist worker.
+    """
+    from importlib import import_module
+
+    for name in _PIPELINE:
+        import_module(f"{__package__}.{name}")
 
 
 def warn_problems(checked: Any) -> None:

@@ -270,6 +270,24 @@ class Space:
         kept = {k: v for k, v in config.items() if k in set(self.names)}
         return self.complete({**kept, **self.fixed()})
 
+    def repair(self, config: Mapping[str, Any]) -> dict[str, Any]:
+        """``config`` with every number clamped into the range the orders leave it.
+
+        Used by searches that move parameters themselves (robustness descent):
+        the result is always a valid configuration, the nearest along each axis.
+        """
+        out: dict[str, Any] = {}
+        for name in self._order:
+            p = self[name]
+            value = config[name]
+            if isinstance(p, Choice):
+                out[name] = value if p.contains(value) else p.fallback
+                continue
+            lo, hi = self._range(name, out)
+            value = min(max(value, lo), hi)
+            out[name] = int(round(value)) if isinstance(p, Int) else float(value)
+        return {n: out[n] for n in self.names}
+
     def check(self, config: Mapping[str, Any]) -> None:
         for p in self.params:
             if not p.contains(config[p.name]):
