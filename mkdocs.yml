@@ -18,6 +18,7 @@ nav:
   - Writing a System: systems.md
   - Writing properties: properties.md
   - Slices and reduced models: reduction.md
+  - How the search works: search.md
   - Reading the verdicts: verdicts.md
   - The counterexample store: store.md
   - Options and the marker: options.md
