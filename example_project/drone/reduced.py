@@ -59,55 +59,60 @@ exponential of [[A~, B~], [0, 0]] h, h = 1/48 s), and closed with the
 position controller's own vertical law (``flight.PositionLaw``: the
 POS_KP_Z, VEL_KP_Z, VEL_KI_Z gains and the climb / sink / acceleration
 limits) and thrust limits (MIN_THRUST and MAX_TOTAL_THRUST = 4 KF W_MAX^2,
-the mixer's). The discretised plant keeps
-the structure of a double integrator with drag, z+ = z + a01 v + b0 u,
-v+ = a11 v + b1 u (``plant_coefficients`` checks it).
+the mixer's). The discretised plant keeps the structure of a double
+integrator with drag, z+ = z + a01 v + b0 u, v+ = a11 v + b1 u
+(``plant_coefficients`` checks it).
 
 The horizontal channel: the thrust of flying the patrol
 ------------------------------------------------------
 The vertical channel alone sees only the thrust that holds altitude, m g.
-The full model also flies the survey square, and the position controller
-then asks for a thrust vector m (a_des + g e_z) whose horizontal part pays
+The full model also flies the survey square, and its position controller
+asks for the thrust vector f = m (a_des + g e_z), whose horizontal part pays
 for the body drag in the air-relative velocity and for the accelerations at
-the corners; its norm is what the rotors produce and what the battery
-integrates (momentum-theory power goes as T^1.5, so the 1-8 % extra thrust
-of horizontal flight is a 1.5-12 % extra drain). ``VerticalFlight`` therefore
-also flies the patrol with a horizontal point mass, built from the same
-pieces:
+the corners. Its norm is what the rotors produce and what the battery
+integrates: in the full model the mean thrust over the mission is 0.9 %
+above hover on a 200 m square in still air, 1.9 % on a 50 m square and 6.4 %
+on a 10 m square in 8 m/s wind, and the power goes as T^1.5.
+``VerticalFlight`` therefore also flies the patrol with a horizontal point
+mass, built from the full model's own pieces:
 
 * The airframe's translational dynamics, all three axes, are
   ``m p'' = T b3 - m g e_z - c_d (p' - w)``, with b3 the body z axis,
   ``c_d = BODY_DRAG`` the same on every axis and ``w = (w_x, w_y, 0)`` the
   constant wind of ``airframe.wind_vector(wind_speed, wind_dir)``.
-* The attitude loop is residualised like the rotor speed: its poles are
-  near -7.9 +/- 3.6j rad/s (``ATT_WN_RP`` = 9 rad/s, ``ATT_ZETA`` = 0.9, with
-  the integral ``ATT_KI_RATIO``), the horizontal velocity loop's near -1 +/-
-  0.9j and -0.2 rad/s (``POS_KP_XY``, ``VEL_KP_XY``, ``VEL_KI_XY`` and the
-  drag c_d / m), so b3 is taken as the commanded direction: ``T b3 = F``, the
-  controller's force vector ``f = m (a_des + g e_z)`` (tilt-limited to
-  ``MAX_TILT``) scaled to the clipped thrust ``T_c`` (``F = f`` unless ``T_c``
-  is clipped, which the acceleration limits rule out in practice). The motor lag is residualised as above (T = T_c).
-* Each horizontal axis is then ``x' = v_x``, ``m v_x' = (F_x + c_d w_x) - c_d
-  v_x``: the residualised vertical plant exactly, with input ``F_x + c_d w_x``
-  in place of ``T_c - m g`` (the drag is isotropic). All three axes step with
-  the same discretised matrices, the vertical one with ``u = F_z - m g``;
-  at level flight F = (0, 0, T_c) and the vertical channel is as before.
+* The attitude loop is residualised like the rotor speed. Its poles are near
+  -7.9 +/- 3.6j rad/s (``ATT_WN_RP`` = 9 rad/s, ``ATT_ZETA`` = 0.9, with the
+  integral ``ATT_KI_RATIO``), the horizontal loop's near -1 +/- 0.9j and
+  -0.2 rad/s (``POS_KP_XY``, ``VEL_KP_XY``, ``VEL_KI_XY`` and c_d / m), so
+  b3 is taken as the commanded direction f / |f|, and with the motor lag
+  residualised as above T = T_c: the rotors' force is T_c f / |f|, which is
+  f itself unless T_c is clipped. It never is: the acceleration limits keep
+  |f| between m (g - MAX_ACCEL_DOWN) = 8.7 N and
+  m sqrt(MAX_ACCEL_XY^2 + (g + MAX_ACCEL_UP)^2) = 21.6 N, inside
+  [MIN_THRUST, MAX_TOTAL_THRUST] = [1.5, 47.7] N (the step scales f all the
+  same if it were).
+* Each horizontal axis is then ``x' = v_x``, ``m v_x' = (f_x + c_d w_x) -
+  c_d v_x``: the residualised vertical plant exactly, with input
+  ``f_x + c_d w_x`` in place of ``T_c - m g`` (the drag is isotropic). All
+  three axes step with the same discretised coefficients, the vertical one
+  with ``u = f_z - m g``; at level flight f = (0, 0, T_c) and the vertical
+  channel is the one derived above.
 * ``a_des``, f and T_c come from the position controller's own law,
-  ``flight.PositionLaw`` (horizontally ``POS_KP_XY``, ``MAX_SPEED_XY``,
-  ``VEL_KP_XY``, ``VEL_KI_XY``, ``VEL_I_LIMIT``, ``MAX_ACCEL_XY`` towards the
-  current waypoint; vertically the gains above towards ``sp_z``; the tilt
-  and thrust limits), the same object ``position_ctrl`` runs. The waypoints are
-  the mission's (``flight.patrol_waypoints(waypoint_dist)``, flown in a loop
-  as the mission flies them started airborne), switched when
-  ``flight.waypoint_reached`` holds for the model's own position and altitude.
+  ``flight.PositionLaw``, the law ``position_ctrl`` runs: horizontally
+  ``POS_KP_XY``, ``MAX_SPEED_XY``, ``VEL_KP_XY``, ``VEL_KI_XY``,
+  ``VEL_I_LIMIT``, ``MAX_ACCEL_XY`` towards the current waypoint; vertically
+  the gains above towards ``sp_z``; the tilt limit ``MAX_TILT`` and the
+  thrust limits. The waypoints are the mission's
+  (``flight.patrol_waypoints(waypoint_dist)``, flown in a loop as the mission
+  flies them when started airborne), switched when ``flight.waypoint_reached``
+  holds for the model's own position and altitude, as in ``mission``.
 
-No gain is new and none is fitted: the drag compensation is not a formula of
+No gain is new and none is fitted; the drag compensation is not a formula of
 its own but what the velocity integrators settle to, as in the full
-controller. On a straight leg at speed V with an along-track wind w_a, the
-integral settles at ``a = c_d (V - w_a) / m``, so
-``T_c = m sqrt(g^2 + (c_d (V - w_a) / m)^2)`` (times the cross-wind share);
-at the corners ``|a_des|`` reaches ``MAX_ACCEL_XY``, ``T_c`` up to
-``m sqrt(g^2 + 4^2)``, 8 % above hover.
+controller. In steady flight at ground velocity V, m a_des = c_d (V - w), so
+``T_c = sqrt((m g)^2 + (c_d |V - w|)^2)``; in the corners |a_des| reaches
+``MAX_ACCEL_XY`` and T_c up to m sqrt(g^2 + 4^2), 8 % above hover. The
+thrust written for the battery is T_c.
 
 Under ``motor_cut`` the rotors give no thrust and the model is nonlinear
 (canopy drag F = canopy * 0.5 rho Cd A |v_air| v_air, the airframe's model,
@@ -122,16 +127,16 @@ the wind, as in the full model. On touching the ground the model stops, as
 the airframe does.
 
 What the reduction leaves out, and so where the surrogate differs from the
-full model: the attitude and motor transients (the tilt lags the command by
-a few hundredths of a second, so the full model's thrust at the corners is
-spread a little differently, and its corners are rounded slightly
-differently), the altitude dips the lateral manoeuvres cause while the tilt
-settles, the tumble and motor spin-down after a cut (the attitude does not
-matter to the translational drag, which is isotropic, but the rotors keep
-pushing for about 0.1 s). ``closed_loop_poles`` compares the closed loop with
-and without the rotor state; ``example_project/fidelity.py`` measures the
-difference against the full PyBullet model on the parachute property's
-signals.
+full model: the attitude and motor transients. The tilt lags the command by
+a few hundredths of a second, so in the corners the full model needs a
+little more thrust for a little longer (over a minute it draws 0.3 % more
+charge on a 50 m square in still air, 1.3 % on a 10 m square in 8 m/s wind)
+and its path drifts from the point mass's by a metre or two; the altitude
+dips while the tilt settles; and after a cut the full model tumbles and its
+rotors spin down over a few hundredths of a second. ``closed_loop_poles``
+compares the altitude loop with and without the rotor state;
+``example_project/fidelity.py`` measures the difference against the full
+PyBullet model on the parachute property's signals.
 """
 
 from __future__ import annotations
