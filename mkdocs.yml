@@ -25,3 +25,4 @@ nav:
   - Reports and artifacts: reports.md
   - Using it in CI: ci.md
   - The paper's experiment: experiment.md
+  - Benchmarks: benchmarks.md
