@@ -95,21 +95,25 @@ def test_unknown_signal_names_it_and_lists_what_is_available():
     assert "parameters available:" in msg
 
 
+class LoopA(Component):
+    """With LoopB, a cycle in which both feed their input straight through."""
+
+    name = "a"
+    reads = ("y",)
+    writes = ("x",)
+
+
+class LoopB(Component):
+    name = "b"
+    reads = ("x",)
+    writes = ("y",)
+
+
 def test_algebraic_loop_names_the_components():
-    class A(Component):
-        name = "a"
-        reads = ("y",)
-        writes = ("x",)
-
-    class B(Component):
-        name = "b"
-        reads = ("x",)
-        writes = ("y",)
-
     from pytest_cpsprop.system import execution_order
 
     with pytest.raises(SystemDefinitionError, match=r"algebraic loop .* a -> b -> a"):
-        execution_order([A(), B()])
+        execution_order([LoopA(), LoopB()])
 
 
 def test_a_read_nobody_writes_is_refused_when_the_system_is_built():
@@ -164,15 +168,5 @@ def test_wrong_stand_in_is_still_sliced_the_same_way():
 
 
 def test_an_algebraic_loop_is_refused_when_the_system_is_built():
-    class A(Component):
-        name = "a"
-        reads = ("y",)
-        writes = ("x",)
-
-    class B(Component):
-        name = "b"
-        reads = ("x",)
-        writes = ("y",)
-
     with pytest.raises(SystemDefinitionError, match="algebraic loop"):
-        System([A(), B()], Space([Float("k", 0, 1)]), duration=1.0)
+        System([LoopA(), LoopB()], Space([Float("k", 0, 1)]), duration=1.0)
