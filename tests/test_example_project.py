@@ -16,10 +16,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_main_job_finds_confirms_and_stores_the_bug_and_the_patch_holds(tmp_path):
-    store = tmp_path / "store"
+    store, artifacts = tmp_path / "store", tmp_path / "artifacts"
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "example_project", "-p", "no:cacheprovider",
-         f"--cps-store={store}", "-p", "no:randomly"],
+         f"--cps-store={store}", f"--cps-artifacts={artifacts}"],
         cwd=ROOT, capture_output=True, text=True, timeout=900)
     out = proc.stdout
     assert proc.returncode == 0, out + proc.stderr
@@ -39,3 +39,8 @@ def test_main_job_finds_confirms_and_stores_the_bug_and_the_patch_holds(tmp_path
     assert entry["kind"] == "confirmed" and cex["patched"] is False
     # The shrunk counterexample is the bug: critical battery outside the band.
     assert not cex["min_deploy_alt"] <= cex["cruise_alt"] <= cex["max_deploy_alt"]
+    # Its artifacts include the full run's 3D trajectory (the drone has x, y, altitude).
+    [folder] = artifacts.iterdir()
+    names = {p.name for p in folder.iterdir()}
+    assert {"counterexample.png", "counterexample-trajectory.png", "full.csv",
+            "surrogate.csv", "counterexample.yaml"} <= names

@@ -71,10 +71,16 @@ def test_json_report_of_full_mode_and_campaign_validates(toy):
     doc = load(toy.path / "full.json")
     assert doc["profile"] == "full"
     assert doc["tests"][0]["agreement"]["configs"] == 4
-    toy.runpytest("--cps-campaign=30", "--cps-report=campaign.json", "-k", "flawed")
+    toy.runpytest("--cps-campaign=30", "--cps-report=campaign.json", "-k", "flawed",
+                  "--cps-artifacts=art")
     doc = load(toy.path / "campaign.json")
     c = doc["tests"][0]["campaign"]
     assert c["runs"] == 30 and 0 < c["violations"] <= 30 and c["interrupted"] is False
+    # The campaign wrote its table and its margin-space scatter.
+    [folder] = (toy.path / "art").iterdir()
+    table = (folder / "campaign.csv").read_text().splitlines()
+    assert len(table) == 31 and table[0].startswith("run,violated,robustness")
+    assert (folder / "margins.png").stat().st_size > 0
 
 
 def test_junit_xml_carries_the_verdicts(toy):
