@@ -543,7 +543,7 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
 def _top(profile: cProfile.Profile, n: int = 15) -> list[dict[str, Any]]:
     stats = pstats.Stats(profile)
     rows = []
-    for (file, line, fn), (cc, nc, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
+    for (file, line, fn), (_cc, nc, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
         rows.append({"function": f"{Path(file).name}:{line}({fn})", "calls": nc,
                      "tottime": tt, "cumtime": ct})
     rows.sort(key=lambda r: r["tottime"], reverse=True)
