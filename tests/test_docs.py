@@ -114,3 +114,14 @@ def test_reports_page_documents_the_top_level_and_nested_objects() -> None:
     assert not missing, f"docs/reports.md does not document {missing}"
     version = schema["properties"]["schema_version"]["const"]
     assert f"`{version}`" in page, "docs/reports.md does not give the schema version"
+
+
+def test_readme_options_table_lists_every_option_and_no_other():
+    import re
+    from pathlib import Path
+
+    from pytest_cpsprop.options import OPTIONS
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    named = set(re.findall(r"^\| `--(cps-[a-z-]+)", readme, flags=re.M))
+    assert named == {o.name for o in OPTIONS}
