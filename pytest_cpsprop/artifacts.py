@@ -61,10 +61,10 @@ def write_trace(path: Path, trace: Any, robustness: Any = None,
 def write_config(path: Path, config: Mapping[str, Any], header: str = "") -> str:
     import yaml
 
-    from .report import _plain
+    from .results import plain
 
     text = (f"# {header}\n" if header else "") + yaml.safe_dump(
-        _plain(dict(config)), sort_keys=False, default_flow_style=False)
+        plain(dict(config)), sort_keys=False, default_flow_style=False)
     path.write_text(text, encoding="utf-8")
     return str(path)
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from . import results as R
+from .results import plain
 
 SCHEMA_VERSION = 1
 
@@ -47,18 +48,8 @@ def _secs(seconds: float, unit: bool = True) -> str:
 def config_yaml(config: dict[str, Any], indent: str = "    ") -> str:
     import yaml
 
-    text = yaml.safe_dump(_plain(config), sort_keys=False, default_flow_style=False)
+    text = yaml.safe_dump(plain(config), sort_keys=False, default_flow_style=False)
     return "\n".join(indent + line for line in text.rstrip().splitlines())
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, "item") and callable(value.item):
-        return value.item()
-    return value
 
 
 def verdict_line(label: str, v: R.Verdict | None) -> str:

@@ -25,6 +25,18 @@ STILL_FAILING = "still_failing"
 FIXED = "fixed"
 
 
+def plain(value: Any) -> Any:
+    """``value`` made of plain Python values (numpy scalars become numbers), so
+    YAML and JSON writers and xdist's serializer all accept it."""
+    if isinstance(value, dict):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    return value
+
+
 @dataclass
 class SliceInfo:
     kept: list[str]

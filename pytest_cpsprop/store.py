@@ -25,6 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
+from .results import plain
+
 VERSION = 1
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -137,7 +139,7 @@ def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
         "property": prop,
         "kind": kind,
         "status": "failing",
-        "config": _plain(dict(config)),
+        "config": plain(dict(config)),
         "surrogate_robustness": _num(surrogate),
         "full_verdict": full,
         "full_robustness": _num(full_robustness),
@@ -154,17 +156,6 @@ def now() -> str:
 
 def _num(v: float | None) -> float | None:
     return None if v is None else float(v)
-
-
-def _plain(value: Any) -> Any:
-    """YAML-safe plain values (numpy scalars become Python numbers)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, "item") and callable(value.item):
-        return value.item()
-    return value
 
 
 def _read(path: Path) -> tuple[dict[str, Any], list[str]]:
