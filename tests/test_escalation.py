@@ -116,18 +116,13 @@ class HangingTank(Tank):
             time.sleep(0.2)
         return super().step(t, bus)
 
-def with_full_tank(cls):
-    system = tank_system(patched=False)
-    system.components = (cls(),) + tuple(system.components[1:])
-    return system
-
 @pytest.fixture
 def crashing():
-    return with_full_tank(CrashingTank)
+    return tank_system(patched=False, tank=CrashingTank)
 
 @pytest.fixture
 def hanging():
-    return with_full_tank(HangingTank)
+    return tank_system(patched=False, tank=HangingTank)
 
 @pytest.mark.stl("always(level < 10.0)", system="crashing", max_examples=300)
 def test_full_crash():
@@ -171,9 +166,7 @@ def test_missing_pybullet_skips_the_full_model_with_one_note(toy):
 
         @pytest.fixture
         def bullet():
-            system = tank_system(patched=False)
-            system.components = (BulletTank(),) + tuple(system.components[1:])
-            return system
+            return tank_system(patched=False, tank=BulletTank)
 
         @pytest.mark.stl("always(level < 10.0)", system="bullet", max_examples=300)
         def test_a():

@@ -22,9 +22,7 @@ class NanTank(ReducedTank):
 
 @pytest.fixture
 def crashing():
-    s = tank_system(patched=True)
-    s.components = (s.components[0], CrashingController(), s.components[2])
-    return s
+    return tank_system(patched=True, controller=CrashingController)
 
 @pytest.fixture
 def nan_tank():
@@ -109,9 +107,7 @@ def test_keyboard_interrupt_keeps_the_best_configuration_so_far(toy):
 
         @pytest.fixture
         def impatient():
-            s = tank_system(patched=True)
-            s.components = (s.components[0], Impatient(), s.components[2])
-            return s
+            return tank_system(patched=True, controller=Impatient)
 
         @pytest.mark.stl("always(level < 10.0)", system="impatient", max_examples=500)
         def test_interrupted():
@@ -146,9 +142,7 @@ class FlakyFullTank(Tank):
 
 @pytest.fixture
 def flaky_full():
-    system = tank_system(patched=False)
-    system.components = (FlakyFullTank(),) + tuple(system.components[1:])
-    return system
+    return tank_system(patched=False, tank=FlakyFullTank)
 
 @pytest.mark.stl("always(level < 10.0)", system="flaky_full", full_timeout=0.3)
 def test_campaign_with_faults():

@@ -110,7 +110,10 @@ def space(patched: bool | None = None) -> Space:
 
 
 def tank_system(*, patched: bool | None = False, stand_in: type | None = ReducedTank,
-                duration: float = 20.0) -> System:
+                duration: float = 20.0, tank: type = Tank,
+                controller: type = Controller) -> System:
+    """The toy system; ``tank`` and ``controller`` swap in variants (faulty
+    full models, crashing controllers) for the fault tests."""
     stand_ins = {"tank": stand_in()} if stand_in is not None else {}
-    return System([Tank(), Controller(), Alarm()], space(patched), duration=duration,
+    return System([tank(), controller(), Alarm()], space(patched), duration=duration,
                   stand_ins=stand_ins, sample_rate=10.0, name="tank")
