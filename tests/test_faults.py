@@ -170,8 +170,9 @@ def test_fault_injection_campaign_keeps_every_counterexample(toy):
     faulted = [e for e in entries if e["kind"] == "full_fault"]
     assert all(e["reason"] for e in faulted)
     # The report carries each one, faulted ones marked with the reason.
-    marks = {d["full"] for d in t["distinct"]} if "distinct" in t else None
-    assert marks is None or {"error", "timeout"} <= marks
+    assert len(t["distinct"]) == distinct
+    assert {"error", "timeout", "confirmed"} <= {d["full"] for d in t["distinct"]}
+    assert all(d["reason"] for d in t["distinct"] if d["full"] in ("error", "timeout"))
 
 
 BAD_SPACES = """

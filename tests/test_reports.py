@@ -120,8 +120,7 @@ def test_artifacts_are_written_for_every_counterexample(toy):
     assert names == ["counterexample.png", "counterexample.yaml", "full.csv", "full.npz",
                      "surrogate.csv", "surrogate.npz"]
     header = (folder / "full.csv").read_text().splitlines()[0].split(",")
-    assert header == ["time", "inflow", "level", "alarm", "robustness"] or \
-        header[0] == "time" and "level" in header and header[-1] == "robustness"
+    assert header[0] == "time" and "level" in header and header[-1] == "robustness"
     import numpy as np
 
     data = np.load(folder / "surrogate.npz")
