@@ -6,7 +6,10 @@ cheap surrogate with Hypothesis, shrinks the counterexample, and confirms it
 on the full model.
 
 The public names below are loaded lazily, so that importing the package (as
-pytest does when it loads the plugin) stays cheap.
+pytest does when it loads the plugin) stays cheap. The reduction helpers live
+in ``pytest_cpsprop.reduction`` and the fidelity check in
+``pytest_cpsprop.fidelity`` (a module and a function of the same name, so it
+is not re-exported here).
 """
 
 from __future__ import annotations
@@ -23,7 +26,6 @@ _EXPORTS = {
     "CpsError": "errors", "PropertyError": "errors", "SystemDefinitionError": "errors",
     "SpaceError": "errors", "SimulationError": "errors", "TraceError": "errors",
     "SimulationTimeout": "errors", "ReductionError": "errors", "StoreError": "errors",
-    "fidelity": "fidelity",
     "ConfirmedViolation": "session", "SurrogateMismatch": "session",
     "MissedViolation": "session", "PropertyViolation": "session",
     "FullModelFault": "session", "SurrogateOnlyViolation": "session",

@@ -38,3 +38,10 @@ def test_a_session_without_stl_tests_imports_nothing_heavy(pytester):
     result = pytester.runpytest_subprocess("-p", "no:hypothesispytest", "-p", "no:xdist",
                                            "-p", "no:cacheprovider")
     result.assert_outcomes(passed=1)
+
+
+def test_every_public_name_resolves():
+    import pytest_cpsprop
+
+    for name in pytest_cpsprop.__all__:
+        assert getattr(pytest_cpsprop, name) is not None, name
