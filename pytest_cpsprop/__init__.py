@@ -25,7 +25,7 @@ _EXPORTS = {
     "parse": "stl", "Property": "stl",
     "CpsError": "errors", "PropertyError": "errors", "SystemDefinitionError": "errors",
     "SpaceError": "errors", "SimulationError": "errors", "TraceError": "errors",
-    "SimulationTimeout": "errors", "ReductionError": "errors", "StoreError": "errors",
+    "SimulationTimeout": "errors", "ReductionError": "errors",
     "ConfirmedViolation": "session", "SurrogateMismatch": "session",
     "MissedViolation": "session", "PropertyViolation": "session",
     "FullModelFault": "session", "SurrogateOnlyViolation": "session",

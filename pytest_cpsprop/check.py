@@ -39,7 +39,7 @@ class Checked:
     interrupted: bool = False
 
 
-def test_seed(seed: int, nodeid: str) -> int:
+def search_seed(seed: int, nodeid: str) -> int:
     """A per-test seed that is the same in every process (unlike ``hash``)."""
     return zlib.crc32(f"{seed}:{nodeid}".encode())
 
@@ -64,7 +64,7 @@ class Checker:
         self.seconds = system.run_length(self.property)
         self.oracle = Oracle(self.judged, system.period, self.slice.property_params,
                              settings.stl_backend)
-        self.seed = test_seed(settings.seed, nodeid)
+        self.seed = search_seed(settings.seed, nodeid)
         self.timeout = settings.pick("full_timeout", spec.full_timeout)
         self.notes: list[str] = []
         self.last_full_trace = None
@@ -253,8 +253,7 @@ class Checker:
                                            full_robustness=row["full"]))
         # A sampled configuration the surrogate itself violates is a violation the
         # search missed: it is a counterexample like any other.
-        found = [r for r in report["disagreements"] + report.get("agreements", [])
-                 if r["surrogate"] < 0]
+        found = [r for r in report["judged"] if r["surrogate"] < 0]
         if found:
             row = found[0]
             res.surrogate = R.Verdict(R.VIOLATED, robustness=row["surrogate"],

@@ -50,7 +50,3 @@ class SimulationError(CpsError):
 
 class SimulationTimeout(SimulationError):
     """A simulation ran past its wall-clock budget."""
-
-
-class StoreError(CpsError):
-    """A counterexample store file cannot be read as a store."""

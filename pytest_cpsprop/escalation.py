@@ -57,40 +57,34 @@ def escalate(run_full, judge, config, timeout) -> R.Verdict:
     return verdict
 
 
-def conformance(configs, run_surrogate_judged, run_full, judge, timeout,
-                progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+def conformance(configs, run_surrogate_judged, run_full, judge, timeout) -> dict[str, Any]:
     """Both fidelities on each configuration; count agreements and misses.
 
     A miss is a configuration the full model violates but the surrogate
-    satisfies: the surrogate would hide a real bug there.
+    satisfies: the surrogate would hide a real bug there. Configurations the
+    full model could not judge (error, timeout, skipped) are kept as faults,
+    outside the agreement count.
     """
-    agree = 0
-    rows = []
-    for i, config in enumerate(configs):
+    judged, faults = [], []
+    for config in configs:
         s = run_surrogate_judged(config)
         f = judge_full(run_full, judge, config, timeout)
         if f.verdict in (R.ERROR, R.TIMEOUT, R.SKIPPED):
-            rows.append({"config": dict(config), "surrogate": s.robustness,
-                         "full": f.verdict, "reason": f.reason})
-            if progress:
-                progress(i + 1)
+            faults.append({"config": dict(config), "surrogate": s.robustness,
+                           "full": f.verdict, "reason": f.reason})
             continue
-        same = s.violated == (f.verdict == R.CONFIRMED)
-        agree += same
-        rows.append({"config": dict(config), "surrogate": s.robustness,
-                     "full": f.robustness, "agree": same,
-                     "missed": (not s.violated) and f.verdict == R.CONFIRMED})
-        if progress:
-            progress(i + 1)
-    judged = [r for r in rows if "agree" in r]
+        full_violates = f.verdict == R.CONFIRMED
+        judged.append({"config": dict(config), "surrogate": s.robustness,
+                       "full": f.robustness, "agree": s.violated == full_violates,
+                       "missed": full_violates and not s.violated})
+    agree = sum(r["agree"] for r in judged)
     return {
         "configs": len(judged),
         "agree": agree,
         "rate": (agree / len(judged)) if judged else None,
         "missed": [r for r in judged if r["missed"]],
-        "disagreements": [r for r in judged if not r["agree"]],
-        "agreements": [r for r in judged if r["agree"]],
-        "faults": [r for r in rows if "agree" not in r],
+        "judged": judged,
+        "faults": faults,
     }
 
 

@@ -46,7 +46,7 @@ class Oracle:
         self.period = period
         self.params = tuple(params)
         self.evaluator = prop.compile(period, backend)
-        body = _always_body(prop)
+        body = prop.always_body()
         self._body = body.compile(period, backend) if body is not None else None
         self._window = _always_window(prop, period)
 
@@ -82,12 +82,6 @@ class Oracle:
                 if len(bad):
                     first = float(bad[0] + lo) * self.period
         return Judgement(robustness=rho, signal=signal, first_violation_s=first, body=body)
-
-
-def _always_body(prop: Any):
-    """The Property of the body of an outermost ``always``, if there is one."""
-    body = getattr(prop, "always_body", None)
-    return body() if callable(body) else None
 
 
 def _always_window(prop: Any, period: float) -> tuple[int, int | None]:

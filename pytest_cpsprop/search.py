@@ -98,6 +98,21 @@ class Search:
                         report_multiple_bugs=False,
                         suppress_health_check=list(HealthCheck))
 
+    def _probe(self, budget: int, seed_value: int, on_run: Callable) -> Callable[[], None]:
+        """A Hypothesis test over the space that judges each configuration,
+        steers by robustness, and hands the result to ``on_run``."""
+        from hypothesis import given, seed, target
+
+        @seed(seed_value)
+        @self._settings(budget)
+        @given(self.space.strategy(fixed=self._fixed()))
+        def probe(config):
+            judgement = self._observe(config)
+            target(-judgement.robustness, label="negated robustness")
+            on_run(config, judgement)
+
+        return probe
+
     def falsify(self) -> Outcome:
         """Find and shrink one violation; stop at the first one.
 
@@ -127,19 +142,14 @@ class Search:
 
     def _hypothesis(self, budget: int, seed_value: int) -> bool:
         """One Hypothesis run; True when it found (and shrank) a violation."""
-        from hypothesis import given, seed, target
-
         last: dict[str, Any] = {}
 
-        @seed(seed_value)
-        @self._settings(budget)
-        @given(self.space.strategy(fixed=self._fixed()))
-        def probe(config):
-            judgement = self._observe(config)
-            target(-judgement.robustness, label="negated robustness")
+        def on_run(config, judgement):
             if judgement.violated:
                 last["first"] = judgement.first_violation_s
                 raise _Violation(config, judgement.robustness)
+
+        probe = self._probe(budget, seed_value, on_run)
 
         out = self.outcome
         try:
@@ -184,21 +194,16 @@ class Search:
         An interrupt ends the campaign early but keeps what it collected, so
         the table and figures can still be written.
         """
-        from hypothesis import given, seed, target
-
         started = time.perf_counter()
         seen: set[tuple] = set()
 
-        @seed(self.seed)
-        @self._settings(runs)
-        @given(self.space.strategy(fixed=self._fixed()))
-        def probe(config):
-            judgement = self._observe(config)
-            target(-judgement.robustness, label="negated robustness")
+        def on_run(config, judgement):
             key = tuple(sorted((k, _rounded(v)) for k, v in config.items()))
             if judgement.violated and key not in seen:
                 seen.add(key)
                 self.outcome.violations.append((dict(config), judgement.robustness))
+
+        probe = self._probe(runs, self.seed, on_run)
 
         out = self.outcome
         try:

@@ -41,10 +41,6 @@ class Slice:
     params: tuple[str, ...]                    # parameters the surrogate depends on
     total: int                                 # number of full-model components
 
-    @property
-    def free_params(self) -> tuple[str, ...]:
-        return self.params
-
     def line(self) -> str:
         """The one-line summary shown in reports."""
         parts = [f"slice: {len(self.kept)}/{self.total} components",
