@@ -28,7 +28,8 @@ if TYPE_CHECKING:  # pragma: no cover
 @dataclass
 class Judgement:
     robustness: float
-    signal: "np.ndarray"             # robustness over time of the whole property
+    signal: "np.ndarray | None"      # robustness over time of the whole property,
+    #                                   when it has no outermost always (else ``body``)
     first_violation_s: float | None
     body: "np.ndarray | None" = None  # robustness of an outermost always's body
 
@@ -70,18 +71,27 @@ class Oracle:
     def judge(self, trace: "Trace") -> Judgement:
         cols = self.columns(trace)
         _check_finite(cols, self.property.identifiers, trace)
-        signal = self.evaluator.robustness(cols)
-        rho = float(signal[0])
-        body = self._body.robustness(cols) if self._body is not None else None
+        if self._body is None:
+            signal = self.evaluator.robustness(cols)
+            rho = float(signal[0])
+            return Judgement(robustness=rho, signal=signal,
+                             first_violation_s=0.0 if rho < 0 else None)
+        # An outermost always at time 0 is the minimum of its body over the
+        # window: one evaluation gives the verdict and where it first fails.
+        body = self._body.robustness(cols)
+        lo, hi = self._window
+        window = body[lo:hi]
+        if not len(window):  # a trace too short for the window: the full semantics
+            rho = float(self.evaluator.robustness(cols)[0])
+            return Judgement(robustness=rho, signal=None,
+                             first_violation_s=0.0 if rho < 0 else None, body=body)
+        rho = float(window.min())
+        if rho != rho:  # NaN: the engine's own semantics decide
+            rho = float(self.evaluator.robustness(cols)[0])
         first = None
         if rho < 0:
-            first = 0.0
-            if body is not None:
-                lo, hi = self._window
-                bad = (body[lo:hi] < 0).nonzero()[0]
-                if len(bad):
-                    first = float(bad[0] + lo) * self.period
-        return Judgement(robustness=rho, signal=signal, first_violation_s=first, body=body)
+            first = float((window < 0).argmax() + lo) * self.period
+        return Judgement(robustness=rho, signal=None, first_violation_s=first, body=body)
 
 
 def _always_window(prop: Any, period: float) -> tuple[int, int | None]:

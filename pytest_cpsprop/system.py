@@ -23,6 +23,7 @@ from .errors import SimulationError, SimulationTimeout, SystemDefinitionError
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
 
+    from .skipping import Forecast
     from .slicing import Slice
     from .space import Space
 
@@ -74,6 +75,29 @@ class Component:
 
     def close(self) -> None:
         """Release resources held by the component (a physics client, files)."""
+
+    # -- optional: skipping ahead (see skipping.py) ----------------------
+    def forecast(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]
+                 ) -> "Forecast | None":
+        """The outputs of the next ``len(t)`` steps at once, without changing state.
+
+        ``t`` holds the step times and ``inputs`` one value per step of each
+        signal in ``reads``. Return a :class:`~pytest_cpsprop.skipping.Forecast`
+        (every signal in ``writes`` as an array, and a ``commit(m)`` that
+        applies the first ``m`` steps), or None to be stepped instead. Offer
+        it for a plant or an integrator; it must agree with :meth:`step`.
+        """
+        return None
+
+    def quiet(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]) -> int:
+        """How many of the next ``len(t)`` steps would write nothing and change
+        no state, given one value per step of each signal in ``reads``.
+
+        Offer it for a discrete component (a mode machine, a latch, a
+        monitor) so that the scheduler can skip the ticks on which it idles;
+        it must agree with :meth:`step`.
+        """
+        return 0
 
     # -- helpers the scheduler relies on ---------------------------------
     @property
@@ -349,7 +373,8 @@ def execution_order(components: Sequence[Component]) -> list[Component]:
 
 def run(components: Sequence[Component], config: Mapping[str, Any], *,
         seconds: float, sample_rate: float, fidelity: str,
-        timeout: float | None = None, record: Sequence[str] | None = None) -> Trace:
+        timeout: float | None = None, record: Sequence[str] | None = None,
+        skip_ahead: bool = True) -> Trace:
     """Run ``components`` for ``seconds`` and record the signals they write.
 
     The base tick is the fastest component rate; a component at a slower rate
@@ -358,6 +383,11 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
     ticks, after the tick's steps. The loop is the surrogate's hot path: the
     schedule of one hyper-period is computed once, and a sample is one C-level
     ``itemgetter`` call.
+
+    With ``skip_ahead`` (the default), a single-rate run whose components all
+    offer ``forecast`` or ``quiet`` steps over its quiet stretches at once
+    (``skipping.py``); ``skip_ahead=False`` steps every tick, the reference the
+    skipping run must reproduce.
     """
     import operator
 
@@ -379,6 +409,7 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
                 for tick in range(period)]
     sample = operator.itemgetter(*names) if names else (lambda bus: ())
     rows: list = []
+    chunks: list = []   # recorded samples: arrays of stretches, then rows of ticks
     started = _time.perf_counter()
     current: Component | None = None
     t = 0.0
@@ -403,7 +434,19 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
         chunk = period * max(1, -(-int(base) // period))
         if timeout is not None and _time.perf_counter() - started > timeout:
             _timed_out(fidelity, timeout, t, seconds, config)
-        if period == 1:  # one rate: every component steps, and the bus is sampled, each tick
+        planner = None
+        if skip_ahead and period == 1 and first < n_ticks:
+            from .skipping import Planner
+
+            planner = Planner.for_run(ordered, base)
+        if planner is not None:
+            t = _skip_ahead(planner, schedule[0], bus, names, sample, rows, chunks,
+                            first, n_ticks, base,
+                            lambda t: timeout is not None
+                            and _time.perf_counter() - started > timeout
+                            and _timed_out(fidelity, timeout, t, seconds, config),
+                            fidelity, config)
+        elif period == 1:  # one rate: every component steps, and the bus is sampled, each tick
             due = schedule[0]
             for start in range(first, n_ticks, chunk):
                 for tick in range(start, min(start + chunk, n_ticks)):
@@ -442,11 +485,67 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
                 c.close()
             except Exception:  # a failing cleanup must not hide the run's own error
                 pass
-    table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(names)))
+    table = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
     columns = {s: np.ascontiguousarray(table[:, i]) for i, s in enumerate(names)}
     return Trace(period=1.0 / sample_rate, signals=columns, config=dict(config),
                  fidelity=fidelity, components=tuple(c.label for c in ordered),
                  seconds=_time.perf_counter() - started)
+
+
+def _skip_ahead(planner: Any, due: Sequence[tuple[Component, Any]], bus: dict[str, float],
+                names: Sequence[str], sample: Any, rows: list, chunks: list,
+                first: int, n_ticks: int, base: float, check_clock: Any,
+                fidelity: str, config: Mapping[str, Any]) -> float:
+    """The single-rate loop, skipping ahead over quiet stretches (``skipping.py``).
+
+    A stretch ends at a tick where something discrete happens; that tick runs
+    as an ordinary one. When no stretch can start, ordinary ticks run in bursts
+    that double in length, so that a busy phase (a canopy opening, a
+    transient) does not pay for a failed forecast on every tick.
+    """
+    import numpy as np
+
+    update = bus.update
+    append = rows.append
+    tick, burst, t = first, 1, first / base
+    current: Component | None = None
+    try:
+        while tick < n_ticks:
+            current = None
+            m, outputs = planner.stretch(tick, n_ticks - tick, bus)
+            if m:
+                if rows:
+                    chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(names)))
+                    rows.clear()
+                for s, values in outputs.items():
+                    bus[s] = float(values[-1])
+                columns = [outputs[s] if s in outputs else np.full(m, bus[s]) for s in names]
+                chunks.append(np.column_stack(columns) if columns else np.empty((m, 0)))
+                tick += m
+                burst = 1
+            else:
+                burst = min(2 * burst, int(base))
+            end = min(tick + (1 if m else burst), n_ticks)
+            while tick < end:
+                t = tick / base
+                for current, step in due:  # noqa: B007
+                    out = step(t, bus)
+                    if out:
+                        update(out)
+                append(sample(bus))
+                tick += 1
+            check_clock(t)
+    except (SimulationError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        who = current or planner.current
+        name = who.label if who is not None else "?"
+        raise SimulationError(
+            f"component {name!r} raised {type(exc).__name__}: {exc} at t={t:.4f} s "
+            f"({fidelity} run, skipping ahead)", component=name, time=t,
+            config=dict(config)) from exc
+    return t
 
 
 def _timed_out(fidelity: str, timeout: float, t: float, seconds: float,

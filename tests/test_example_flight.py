@@ -264,8 +264,10 @@ PATROLS = {
 def test_reduced_horizontal_channel_flies_the_mission_patrol(system, case):
     """VerticalFlight's internal point mass follows the full model's path.
 
-    It writes no position, so it is stepped here by hand and its state read;
-    the full model's x, y come from its trace at the same instants.
+    It writes no position, so it is stepped here by hand and its state read
+    where it is defined: the horizontal channel steps every ``stride``
+    control periods, so before such a step its state is the position at
+    that instant, which the full model's trace gives at the same sample.
     """
     overrides, path_tol, thrust_tol = PATROLS[case]
     config = system.space.complete(overrides)
@@ -273,14 +275,17 @@ def test_reduced_horizontal_channel_flies_the_mission_patrol(system, case):
     flight = VerticalFlight()
     first = flight.reset(config)
     bus = {"sp_z": config["cruise_alt"], "motor_cut": 0.0, "canopy": 0.0}
-    xs, ys, thrust = [flight.x], [flight.y], [first["thrust"]]
+    samples, xs, ys, thrust = [], [], [], [first["thrust"]]
     for k in range(len(full) - 1):
+        if flight.phase == 0:
+            samples.append(k)
+            xs.append(flight.x)
+            ys.append(flight.y)
         out = flight.step(k / RATE, bus)
-        xs.append(flight.x)
-        ys.append(flight.y)
         thrust.append(out["thrust"])
+    assert np.diff(samples).tolist() == [flight.stride] * (len(samples) - 1)
     s = full.signals
-    gap = np.hypot(s["x"] - np.array(xs), s["y"] - np.array(ys))
+    gap = np.hypot(s["x"][samples] - np.array(xs), s["y"][samples] - np.array(ys))
     assert gap.max() <= path_tol
     # the patrol was flown: every corner visited, in the mission's order
     assert flight.waypoints == patrol_waypoints(config["waypoint_dist"])

@@ -25,6 +25,9 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
+import numpy as np
+
+from pytest_cpsprop.skipping import Forecast
 from pytest_cpsprop.system import Component
 
 from . import constants as K
@@ -107,6 +110,32 @@ class BatteryMonitor(Component):
         self.soc = soc = soc if soc > 0.0 else 0.0
         return self._publish(power)
 
+    def forecast(self, t: Any, inputs: Mapping[str, Any]) -> Forecast:
+        """The next steps at once: the same operations as ``step``, on arrays.
+
+        The charge is a running sum (``cumsum`` adds left to right, as the
+        steps do), so the forecast is the stepped run to the last bit.
+        """
+        thrust = np.asarray(inputs["thrust"], dtype=float)
+        lift = np.where(thrust > 0.0, thrust, 0.0)
+        power = lift * np.sqrt(lift) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
+        charge = np.empty(len(power) + 1)
+        charge[0] = self.soc
+        np.negative(power * self._drain, out=charge[1:])
+        soc = np.cumsum(charge)[1:]
+        soc = np.where(soc > 0.0, soc, 0.0)
+        _, his, s0, v0, dv, ds = _SEGMENT_TABLE
+        i = np.searchsorted(his, soc, side="left")
+        rest = (v0[i] + dv[i] * (soc - s0[i]) / ds[i]) * _CELLS
+        outputs = {"battery": soc, "battery_voltage": rest - power / rest * _RESISTANCE,
+                   "battery_warning": np.where(soc < self.low, 1.0, 0.0)}
+
+        def commit(m: int) -> None:
+            self.soc = float(soc[m - 1])
+            self._seg = _segment(self.soc)
+
+        return Forecast(outputs, commit)
+
     def _publish(self, power: float) -> dict[str, float]:
         soc = self.soc
         seg = self._seg
@@ -123,3 +152,7 @@ class BatteryMonitor(Component):
 
 _CELLS = K.CELLS
 _RESISTANCE = K.PACK_RESISTANCE
+
+
+#: the curve segments as columns (lo, hi, s0, v0, dv, ds), for ``forecast``
+_SEGMENT_TABLE = tuple(np.array(column) for column in zip(*_SEGMENTS))

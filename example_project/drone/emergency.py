@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import numpy as np
+
 from pytest_cpsprop.system import Component
 
 from . import constants as K
@@ -73,6 +75,25 @@ class EmergencyController(Component):
             self.blocked_at = t
         self.status = BLOCKED
         return None
+
+    def quiet(self, t: Any, inputs: Mapping[str, Any]) -> int:
+        """Steps before ``step`` would act: the same tests, on the inputs ahead.
+
+        It acts on a critical battery while airborne: to release, or, on the
+        flawed path outside the band, to note the first withheld release.
+        Once that is noted, only a release changes anything.
+        """
+        n = len(t)
+        if self.released:
+            return n
+        altitude = inputs["altitude"]
+        acts = ~(inputs["battery"] > self.critical)
+        acts &= altitude > K.AIRBORNE_ALT
+        acts &= np.isin(inputs["mode"], K.POWERED_FLIGHT_MODES)
+        if not self.patched and self.blocked_at is not None:
+            acts &= (self.band[0] <= altitude) & (altitude <= self.band[1])
+        hits = np.flatnonzero(acts)
+        return int(hits[0]) if len(hits) else n
 
     def _release(self, t: float) -> Mapping[str, float]:
         self.released = True

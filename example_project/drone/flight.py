@@ -36,7 +36,7 @@ from .constants import GOTO, IDLE, LAND, PARACHUTE, TAKE_OFF
 
 __all__ = ["IDLE", "TAKE_OFF", "GOTO", "LAND", "PARACHUTE", "MissionManager",
            "PositionController", "AttitudeController", "Mixer", "PositionLaw",
-           "patrol_waypoints", "waypoint_reached", "HOME"]
+           "patrol_waypoints", "waypoint_reached", "HOME", "force", "clip_thrust"]
 
 HOME = (0.0, 0.0)
 
@@ -194,8 +194,10 @@ class PositionLaw:
       ``MAX_TILT`` from vertical, and the thrust |f| clipped to
       [``MIN_THRUST``, ``MAX_TOTAL_THRUST``] (the mixer's maximum).
 
-    One method for the three: it runs on every control step of the
-    surrogate, where each Python call counts.
+    ``thrust`` runs the three parts in one step, as ``position_ctrl`` does.
+    They are also methods of their own (``horizontal``, ``vertical``,
+    ``force``) because the reduced model steps the slow horizontal part less
+    often than the vertical one, with a law of its own period.
     """
 
     __slots__ = ("dt", "ix", "iy", "iz")
@@ -211,8 +213,14 @@ class PositionLaw:
                vx: float, vy: float, vz: float,
                landing: bool) -> tuple[float, float, float, float]:
         """(fx, fy, fz, thrust): the tilt-limited thrust vector and its clipped norm."""
+        ax, ay = self.horizontal(sp_x, sp_y, x, y, vx, vy)
+        return force(ax, ay, self.vertical(sp_z, z, vz, landing))
+
+    def horizontal(self, sp_x: float, sp_y: float, x: float, y: float,
+                   vx: float, vy: float) -> tuple[float, float]:
+        """Horizontal acceleration command (ax, ay), norm-limited."""
         dt = self.dt
-        # horizontal: position -> velocity set point, limited in norm
+        # position -> velocity set point, limited in norm
         vsx = K.POS_KP_XY * (sp_x - x)
         vsy = K.POS_KP_XY * (sp_y - y)
         speed = math.hypot(vsx, vsy)
@@ -233,7 +241,10 @@ class PositionLaw:
             k = K.MAX_ACCEL_XY / acc
             ax *= k
             ay *= k
-        # vertical: altitude -> climb-rate set point -> PI
+        return ax, ay
+
+    def vertical(self, sp_z: float, z: float, vz: float, landing: bool) -> float:
+        """Vertical acceleration command az: altitude -> climb rate -> PI, limited."""
         if landing:
             v_sp = -_clip(0.5 * z, K.LAND_SPEED, K.MAX_SINK)
         else:
@@ -242,23 +253,29 @@ class PositionLaw:
                 K.MAX_CLIMB if v_sp > K.MAX_CLIMB else v_sp
         err = v_sp - vz
         lim = _VZ_LIMIT
-        iz = self.iz + err * dt
+        iz = self.iz + err * self.dt
         self.iz = iz = -lim if iz < -lim else lim if iz > lim else iz
         az = K.VEL_KP_Z * err + K.VEL_KI_Z * iz
-        az = -K.MAX_ACCEL_DOWN if az < -K.MAX_ACCEL_DOWN else \
+        return -K.MAX_ACCEL_DOWN if az < -K.MAX_ACCEL_DOWN else \
             K.MAX_ACCEL_UP if az > K.MAX_ACCEL_UP else az
-        # thrust vector, tilt-limited
-        fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
-        fh = math.hypot(fx, fy)
-        fh_max = fz * _TAN_MAX_TILT
-        if fh > fh_max:
-            k = fh_max / fh
-            fx *= k
-            fy *= k
-        thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
-        thrust = K.MIN_THRUST if thrust < K.MIN_THRUST else \
-            K.MAX_TOTAL_THRUST if thrust > K.MAX_TOTAL_THRUST else thrust
-        return fx, fy, fz, thrust
+
+
+def force(ax: float, ay: float, az: float) -> tuple[float, float, float, float]:
+    """(fx, fy, fz, thrust): f = m (a + g e_z), tilt-limited, and its clipped norm."""
+    fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
+    fh = math.hypot(fx, fy)
+    fh_max = fz * _TAN_MAX_TILT
+    if fh > fh_max:
+        k = fh_max / fh
+        fx *= k
+        fy *= k
+    return fx, fy, fz, clip_thrust(math.sqrt(fx * fx + fy * fy + fz * fz))
+
+
+def clip_thrust(thrust: float) -> float:
+    """The total thrust the mixer can give: within [MIN_THRUST, MAX_TOTAL_THRUST]."""
+    return K.MIN_THRUST if thrust < K.MIN_THRUST else \
+        K.MAX_TOTAL_THRUST if thrust > K.MAX_TOTAL_THRUST else thrust
 
 
 class PositionController(Component):

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import numpy as np
+
 from pytest_cpsprop.system import Component
 
 from . import constants as K
@@ -48,8 +50,24 @@ class ParachuteRelease(Component):
             if bus["chute_cmd"] < 0.5:
                 return None
             self.commanded_at = t
-        if t - self.commanded_at >= self.delay - 1e-9:
+        if t - self.commanded_at >= self.delay - _TIME_TOL:
             self.deployed_at = t
             self._out["deployed"] = 1.0
             return self._out
         return None
+
+    def quiet(self, t: Any, inputs: Mapping[str, Any]) -> int:
+        """Steps before ``step`` would act: the command, the release, the canopy."""
+        n = len(t)
+        if self.deployed_at is not None:
+            return n if self._out["canopy"] >= 1.0 else 0   # opening: every step counts
+        if self.commanded_at is None:
+            acts = ~(inputs["chute_cmd"] < 0.5)
+        else:
+            acts = t - self.commanded_at >= self.delay - _TIME_TOL
+        hits = np.flatnonzero(acts)
+        return int(hits[0]) if len(hits) else n
+
+
+#: slack on the release time, for step times that are sums of floats
+_TIME_TOL = 1e-9

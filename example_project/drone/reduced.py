@@ -148,15 +148,15 @@ import numpy as np
 
 from pytest_cpsprop.errors import ReductionError
 from pytest_cpsprop.reduction import StateSpace, linearize, residualize
+from pytest_cpsprop.skipping import Forecast
 from pytest_cpsprop.system import Component
 
 from . import constants as K
 from .airframe import wind_vector
 from .constants import GOTO, PARACHUTE
-from .flight import PositionLaw, patrol_waypoints, waypoint_reached
+from .flight import PositionLaw, force, patrol_waypoints, waypoint_reached
 
 CONTROL_DT = 1.0 / K.CONTROL_RATE
-PHYSICS_SUBSTEPS = int(round(K.PHYSICS_RATE / K.CONTROL_RATE))
 
 #: states and inputs of the vertical channel, in the order of the matrices
 VERTICAL_STATES = ("z", "v", "w")
@@ -259,6 +259,35 @@ def closed_loop_poles(h: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
+def horizontal_poles() -> np.ndarray:
+    """Poles (rad/s) of the horizontal loop in its linear region.
+
+    Per axis, the state (x, v, integral) with the set point at the origin:
+    x' = v, v' = a - (c_d / m) v, integral' = -POS_KP_XY x - v and
+    a = VEL_KP_XY (-POS_KP_XY x - v) + VEL_KI_XY integral.
+    """
+    kp, kv, ki = K.POS_KP_XY, K.VEL_KP_XY, K.VEL_KI_XY
+    a = np.array([[0.0, 1.0, 0.0],
+                  [-kv * kp, -kv - K.BODY_DRAG / K.MASS, ki],
+                  [-kp, -1.0, 0.0]])
+    return np.linalg.eigvals(a)
+
+
+#: samples per period of the fastest mode that a digital loop needs to behave
+#: like its continuous one (the rule of thumb of 20 times the bandwidth)
+SAMPLES_PER_PERIOD = 20
+
+
+def horizontal_stride(h: float = CONTROL_DT) -> int:
+    """Control periods per step of the reduced horizontal channel.
+
+    The largest whole number of control periods that still samples the
+    horizontal loop's fastest mode ``SAMPLES_PER_PERIOD`` times per period.
+    """
+    fastest = float(np.abs(horizontal_poles()).max())
+    return max(1, int(2.0 * math.pi / (SAMPLES_PER_PERIOD * fastest) / h))
+
+
 # -- the stand-ins ----------------------------------------------------------------
 class VerticalFlight(Component):
     """Reduced flight: altitude, climb rate and the thrust of flying the patrol.
@@ -268,6 +297,13 @@ class VerticalFlight(Component):
     the full controller's |m (a_des + g e_z)|. It writes only the vertical
     signals: the horizontal state stays inside (nothing in a parachute slice
     reads a position), so the slice keeps dropping the control chain.
+
+    The vertical channel steps every control period, the horizontal one every
+    ``horizontal_stride()`` periods (``stride``), holding its acceleration in
+    between. ``forecast`` gives the scheduler whole stretches: in level
+    cruise (the altitude at its set point and at rest) the vertical channel
+    stays exactly where it is, so only the horizontal steps are computed; a
+    fall is stepped on the spot; climbs and descents are left to ``step``.
     """
 
     name = "vertical_flight"
@@ -280,11 +316,11 @@ class VerticalFlight(Component):
              "waypoint_index")
 
     def __init__(self) -> None:
-        ad, bd = reduced_vertical_plant(CONTROL_DT)
-        self.ad, self.bd = ad, bd
+        self.stride = horizontal_stride(CONTROL_DT)
         self._plant = plant_coefficients(CONTROL_DT)
-        self.law = PositionLaw(CONTROL_DT)
-        self._thrust = self.law.thrust
+        self._plant_xy = plant_coefficients(self.stride * CONTROL_DT)
+        self.law = PositionLaw(CONTROL_DT)                    # the vertical channel's
+        self.law_xy = PositionLaw(self.stride * CONTROL_DT)   # the horizontal channel's
         self._out = dict.fromkeys(self.writes, 0.0)
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
@@ -292,78 +328,193 @@ class VerticalFlight(Component):
         self.z = self.cruise_alt
         self.v = 0.0
         self.x = self.y = self.vx = self.vy = 0.0
+        self.ax = self.ay = 0.0        # the horizontal command, held between its steps
+        self.phase = 0                 # control periods since the last horizontal step
         self.waypoints = patrol_waypoints(config["waypoint_dist"])
         self.index = 0
-        self.target = self.waypoints[0]
         self.wind = wind_vector(float(config["wind_speed"]), float(config["wind_dir"]))
         # the wind enters each horizontal axis as a constant force c_d w
         self._wind_force = (K.BODY_DRAG * self.wind[0], K.BODY_DRAG * self.wind[1])
         self.landed = False
         self.law.reset()
+        self.law_xy.reset()
         out = self._out
         out["altitude"], out["climb_rate"] = self.z, 0.0
         out["thrust"] = K.MASS * K.GRAVITY
         return out
 
+    # -- one control period -------------------------------------------------------
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
         if self.landed:
             return None
         out = self._out
         if bus["motor_cut"] < 0.5:
-            x, y, z = self.x, self.y, self.z
-            vx, vy, v = self.vx, self.vy, self.v
-            target = self.target
-            if waypoint_reached(x, y, z, target, self.cruise_alt):
-                self.index = (self.index + 1) % len(self.waypoints)
-                self.target = target = self.waypoints[self.index]
-            fx, fy, fz, thrust = self._thrust(target[0], target[1], bus["sp_z"], x, y, z,
-                                              vx, vy, v, False)
+            az = self.law.vertical(bus["sp_z"], self.z, self.v, False)
+            if self.phase == 0:
+                self._horizontal_step(az)
+            fx, fy, fz, thrust = force(self.ax, self.ay, az)
             if thrust == K.MIN_THRUST or thrust == K.MAX_TOTAL_THRUST:
                 # possibly clipped: the rotors give T_c along the commanded direction
-                scale = thrust / math.sqrt(fx * fx + fy * fy + fz * fz)
-                fx, fy, fz = fx * scale, fy * scale, fz * scale
+                fz *= thrust / math.sqrt(fx * fx + fy * fy + fz * fz)
             a01, a11, b0, b1 = self._plant
-            wfx, wfy = self._wind_force
             u = fz - _WEIGHT
+            z, v = self.z, self.v
             self.z = z + a01 * v + b0 * u
             self.v = a11 * v + b1 * u
-            u = fx + wfx
-            self.x = x + a01 * vx + b0 * u
-            self.vx = a11 * vx + b1 * u
-            u = fy + wfy
-            self.y = y + a01 * vy + b0 * u
-            self.vy = a11 * vy + b1 * u
+            self.phase = (self.phase + 1) % self.stride
         else:
             thrust = 0.0
-            self._fall(bus["canopy"])
+            state = _fall((self.x, self.y, self.z, self.vx, self.vy, self.v),
+                          bus["canopy"], self.wind)
+            self._set_fall(state)
         out["altitude"], out["climb_rate"], out["thrust"] = self.z, self.v, thrust
         return out
 
-    def _fall(self, canopy: float) -> None:
-        """Unpowered flight, body and canopy drag on the air-relative velocity."""
-        dt = CONTROL_DT / PHYSICS_SUBSTEPS
-        inv_m = 1.0 / K.MASS
-        ck = canopy * K.CANOPY_K
-        cd = K.BODY_DRAG
-        wx, wy = self.wind
-        x, y, z = self.x, self.y, self.z
-        vx, vy, v = self.vx, self.vy, self.v
-        for _ in range(PHYSICS_SUBSTEPS):
-            rx, ry = vx - wx, vy - wy
-            k = (cd + ck * math.sqrt(rx * rx + ry * ry + v * v)) * inv_m
-            vx -= k * rx * dt
-            vy -= k * ry * dt
-            v += (-K.GRAVITY - k * v) * dt
-            x += vx * dt
-            y += vy * dt
-            z += v * dt
-            if z <= 0.0:
-                z, v = 0.0, 0.0
-                vx, vy = 0.0, 0.0
-                self.landed = True
+    def _horizontal_step(self, az: float) -> float:
+        """One step of the horizontal channel: waypoint, law, point mass.
+
+        The command is computed on the state at the start of the step and
+        held over it (zero-order hold, as the plant is discretised); the
+        state moves to the end of the step at once. Returns the thrust of
+        the new command at vertical acceleration ``az``.
+        """
+        x, y, vx, vy = self.x, self.y, self.vx, self.vy
+        target = self.waypoints[self.index]
+        if waypoint_reached(x, y, self.z, target, self.cruise_alt):
+            self.index = (self.index + 1) % len(self.waypoints)
+            target = self.waypoints[self.index]
+        self.ax, self.ay = self.law_xy.horizontal(target[0], target[1], x, y, vx, vy)
+        fx, fy, _, thrust = force(self.ax, self.ay, az)
+        a01, a11, b0, b1 = self._plant_xy
+        wfx, wfy = self._wind_force
+        u = fx + wfx
+        self.x = x + a01 * vx + b0 * u
+        self.vx = a11 * vx + b1 * u
+        u = fy + wfy
+        self.y = y + a01 * vy + b0 * u
+        self.vy = a11 * vy + b1 * u
+        return thrust
+
+    def _set_fall(self, state: tuple[float, ...]) -> None:
+        self.x, self.y, self.z, self.vx, self.vy, self.v = state
+        if self.z <= 0.0:
+            self.landed = True
+
+    # -- whole stretches ------------------------------------------------------------
+    def forecast(self, t: np.ndarray, inputs: Mapping[str, np.ndarray]) -> Forecast | None:
+        n = len(t)
+        if self.landed:
+            return Forecast(self._held(n, 0.0), _nothing)
+        cut = inputs["motor_cut"] >= 0.5
+        if cut.all():
+            return self._forecast_fall(inputs["canopy"])
+        if (not cut.any() and self.v == 0.0 and self.law.iz == 0.0
+                and (inputs["sp_z"] == self.z).all()):
+            return self._forecast_cruise(n)
+        return None
+
+    def _held(self, n: int, thrust: float) -> dict[str, np.ndarray]:
+        return {"altitude": np.full(n, self.z), "climb_rate": np.full(n, self.v),
+                "thrust": np.full(n, thrust)}
+
+    def _forecast_cruise(self, n: int) -> Forecast | None:
+        """Level cruise: az = 0 and the altitude never moves, so only the
+        horizontal steps are computed, each thrust held for its periods.
+
+        In ``step`` the same state gives az = 0.0 exactly and u = fz - m g =
+        0.0, so z and v stay bit for bit; a clipped thrust would move them,
+        and is left to ``step``.
+        """
+        start = (self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
+                 self.law_xy.ix, self.law_xy.iy)
+        first = (self.stride - self.phase) % self.stride    # periods on the held command
+        steps = 0 if n <= first else 1 + (n - 1 - first) // self.stride
+        thrusts = [force(self.ax, self.ay, 0.0)[3]] if first else []
+        states = []
+        for _ in range(steps):
+            thrusts.append(self._horizontal_step(0.0))
+            states.append((self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
+                           self.law_xy.ix, self.law_xy.iy))
+        self._restore(start)
+        if K.MIN_THRUST in thrusts or K.MAX_TOTAL_THRUST in thrusts:
+            return None
+        counts = [first] * bool(first) + [self.stride] * steps
+        thrust = np.repeat(thrusts, counts)[:n]
+        outputs = self._held(n, 0.0)
+        outputs["thrust"] = thrust
+        phase = self.phase
+
+        def commit(m: int) -> None:
+            done = 0 if m <= first else 1 + (m - 1 - first) // self.stride
+            if done:
+                self._restore(states[done - 1])
+            self.phase = (phase + m) % self.stride
+
+        return Forecast(outputs, commit)
+
+    def _restore(self, state: tuple) -> None:
+        (self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
+         self.law_xy.ix, self.law_xy.iy) = state
+
+    def _forecast_fall(self, canopy: np.ndarray) -> Forecast:
+        """Unpowered: the fall stepped here, period by period, to the ground."""
+        n = len(canopy)
+        state = (self.x, self.y, self.z, self.vx, self.vy, self.v)
+        states = []
+        wind = self.wind
+        for c in canopy.tolist():
+            state = _fall(state, c, wind)
+            states.append(state)
+            if state[2] <= 0.0:
                 break
-        self.x, self.y, self.z = x, y, z
-        self.vx, self.vy, self.v = vx, vy, v
+        z = np.array([s[2] for s in states])
+        v = np.array([s[5] for s in states])
+        if len(states) < n:   # landed: the rest is still
+            z = np.concatenate([z, np.full(n - len(states), z[-1])])
+            v = np.concatenate([v, np.full(n - len(states), v[-1])])
+        outputs = {"altitude": z, "climb_rate": v, "thrust": np.zeros(n)}
+
+        def commit(m: int) -> None:
+            self._set_fall(states[min(m, len(states)) - 1])
+
+        return Forecast(outputs, commit)
+
+
+def _nothing(m: int) -> None:
+    """The commit of a forecast that changes no state."""
+
+
+def _fall(state: tuple[float, ...], canopy: float,
+          wind: tuple[float, float]) -> tuple[float, ...]:
+    """One control period of unpowered flight; on the ground it stops.
+
+    ``state`` is (x, y, z, vx, vy, vz). On the air-relative velocity r =
+    p' - w the model is r' = -g e_z - k r with the drag rate
+    k = (c_d + canopy CANOPY_K |r|) / m. Over one period k is frozen at its
+    value at the midpoint (taken from a half step at the starting rate), and
+    the linear equation is solved exactly: r decays as e^(-k h) towards the
+    terminal velocity -g/k e_z, and the position moves by its integral. One
+    evaluation per period instead of a physics-rate Euler loop: the drag rate
+    (at most about 4 /s under a full canopy) changes little within 1/48 s.
+    """
+    h = CONTROL_DT
+    g = K.GRAVITY
+    ck = canopy * K.CANOPY_K
+    wx, wy = wind
+    x, y, z, vx, vy, vz = state
+    rx, ry, rz = vx - wx, vy - wy, vz
+    k = (K.BODY_DRAG + ck * math.sqrt(rx * rx + ry * ry + rz * rz)) / K.MASS
+    e = math.exp(-0.5 * k * h)
+    q = (1.0 - e) / k
+    mx, my, mz = rx * e, ry * e, rz * e - g * q                 # r at the midpoint
+    k = (K.BODY_DRAG + ck * math.sqrt(mx * mx + my * my + mz * mz)) / K.MASS
+    e = math.exp(-k * h)
+    q = (1.0 - e) / k                                           # integral of e^(-k s)
+    z += rz * q - g * (h - q) / k
+    if z <= 0.0:
+        return x + rx * q + wx * h, y + ry * q + wy * h, 0.0, 0.0, 0.0, 0.0
+    return (x + rx * q + wx * h, y + ry * q + wy * h, z,
+            rx * e + wx, ry * e + wy, rz * e - g * q)
 
 
 _WEIGHT = K.MASS * K.GRAVITY
@@ -399,3 +550,10 @@ class ReducedModes(Component):
             self._out["mode"] = PARACHUTE
             return self._out
         return None
+
+    def quiet(self, t: Any, inputs: Mapping[str, Any]) -> int:
+        """Steps before the switch to PARACHUTE (all of them once switched)."""
+        if self._out["mode"] != GOTO:
+            return len(t)
+        hits = np.flatnonzero(inputs["chute_cmd"] >= 0.5)
+        return int(hits[0]) if len(hits) else len(t)
