@@ -28,6 +28,7 @@ from typing import Any, Callable, Mapping
 from . import results as R
 from . import store as S
 from .errors import CpsError, SimulationError, SpaceError
+from .system import FULL, SURROGATE, Schedule
 
 
 @dataclass
@@ -75,17 +76,21 @@ class Checker:
             backend=self.oracle.backend, profile=settings.profile)
         self.result.budget = settings.campaign or self.budget()
         self.surrogate_seconds = 0.0
+        # the search runs the slice thousands of times: schedule it once
+        rate = float(system.sample_rate)
+        self._schedules = {SURROGATE: Schedule(self.slice.components, rate),
+                           FULL: Schedule(system.components, rate)}
 
     # -- the two fidelities ---------------------------------------------------
     def run_surrogate(self, config: Mapping[str, Any], *, everything: bool = False):
         """The slice on ``config``; only the property's signals are recorded unless
         ``everything`` (artifacts, campaign margins) asks for all of them."""
-        from .system import SURROGATE, run
+        from .system import SURROGATE
 
         record = None if everything else self.slice.property_signals
-        return run(self.slice.components, self.system.space.complete(config),
-                   seconds=self.seconds, sample_rate=float(self.system.sample_rate),
-                   fidelity=SURROGATE, record=record)
+        return self._schedules[SURROGATE].run(
+            self.system.space.complete(config), seconds=self.seconds, fidelity=SURROGATE,
+            record=record)
 
     def judge_surrogate(self, config: Mapping[str, Any]):
         started = time.perf_counter()
@@ -95,12 +100,12 @@ class Checker:
             self.surrogate_seconds += time.perf_counter() - started
 
     def run_full(self, config: Mapping[str, Any]):
-        from .system import FULL, run
+        from .system import FULL
 
         self.last_full_trace = None
-        trace = run(self.system.components, self.system.space.complete(config),
-                    seconds=self.seconds, sample_rate=float(self.system.sample_rate),
-                    fidelity=FULL, timeout=self.timeout)
+        trace = self._schedules[FULL].run(
+            self.system.space.complete(config), seconds=self.seconds, fidelity=FULL,
+            timeout=self.timeout)
         self.last_full_trace = trace  # kept for the counterexample's artifacts
         return trace
 
@@ -122,6 +127,8 @@ class Checker:
                     cex = None
             elif cex is None:
                 cex = self._search(out)
+            if not out.interrupted:
+                self._verify_skipping(cex or self.best_so_far()[0])
             if cex is not None:
                 self._escalate(cex, out, interrupted=out.interrupted)
             elif self.settings.full and not res.violated:
@@ -192,6 +199,19 @@ class Checker:
                                   first_violation_s=outcome.first_violation_s)
         return outcome.counterexample
 
+    def _verify_skipping(self, config: Mapping[str, Any] | None) -> None:
+        """The surrogate skips ahead only where its components say nothing
+        happens (``skipping.py``); one run of the configuration that decides
+        the verdict, stepped every tick, checks that they said it truly."""
+        from .skipping import verify
+
+        if config is None:
+            return
+        problem = verify(self._schedules[SURROGATE], self.system.space.complete(config),
+                         self.seconds, SURROGATE)
+        if problem is not None:
+            raise SimulationError(problem, config=dict(config))
+
     def best_so_far(self) -> tuple[dict[str, Any] | None, float | None]:
         search = getattr(self, "_search_obj", None)
         if search is None or search.outcome.best_config is None:
@@ -242,8 +262,11 @@ class Checker:
         n = self.settings.pick("conformance", self.spec.conformance)
         if n <= 0:
             return
-        report = conformance(self.conformance_configs(n), self.judge_surrogate,
-                             self.run_full, self.oracle.judge, self.timeout)
+        configs = self.conformance_configs(n)
+        for config in configs:  # nightly: the skipping surrogate is checked on each
+            self._verify_skipping(config)
+        report = conformance(configs, self.judge_surrogate, self.run_full,
+                             self.oracle.judge, self.timeout)
         res = self.result
         res.agreement = {k: report[k] for k in
                          ("configs", "agree", "rate", "missed", "faults")}

@@ -33,7 +33,7 @@ component offers one of the two methods; anything else is stepped as before.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable, Mapping, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
 from .errors import SimulationError
 
@@ -78,6 +78,7 @@ class Planner:
         self.base = base
         self.flows = flows
         self.current: "Component | None" = None   # the component being asked, for errors
+        self.live: dict["Component", _Live] = {}   # forecasts not yet committed
         position = {c: i for i, c in enumerate(ordered)}
         writer = {s: c for c in ordered for s in c.writes}
         flowing = set(flows)
@@ -106,10 +107,12 @@ class Planner:
 
     def stretch(self, start: int, n: int, bus: Mapping[str, float]
                 ) -> tuple[int, dict[str, "np.ndarray"]]:
-        """Commit the longest quiet stretch of at most ``n`` ticks from ``start``.
+        """The longest quiet stretch of at most ``n`` ticks from ``start``.
 
         Returns its length ``m`` (0 when the next tick is not quiet) and the
-        flowing components' outputs over it.
+        flowing components' outputs over it. Their forecasts stay live past
+        the stretch (see :meth:`tick`); a component's state is brought up to
+        date when its forecast is dropped, or by :meth:`finish`.
         """
         import numpy as np
 
@@ -121,24 +124,72 @@ class Planner:
             if m <= 0:
                 return 0, {}
         t = t[:m]   # the flows need not look past a cut already known
-        commits = []
+        fresh = {}
         for c in self.flows:
             self.current = c
-            forecast = c.forecast(t, self._inputs(c, len(t), bus, outputs))
+            inputs = self._inputs(c, len(t), bus, outputs)
+            live = self.live.get(c)
+            if live is not None and live.covers(inputs, len(t)):
+                outputs.update(live.ahead(len(t)))
+                continue
+            self._drop(c)
+            forecast = c.forecast(t, inputs)
             if forecast is None:
                 return 0, {}
             _check_forecast(c, forecast, len(t))
+            fresh[c] = _Live(forecast, inputs)
             outputs.update(forecast.outputs)
-            commits.append(forecast.commit)
         for c in self.late:
             m = min(m, self._quiet(c, t, bus, outputs))
             if m <= 0:
                 return 0, {}
-        for c, commit in zip(self.flows, commits):
-            self.current = c
-            commit(m)
+        self.live.update(fresh)
+        for live in self.live.values():
+            live.offset += m
         self.current = None
         return m, {s: a[:m] for s, a in outputs.items()}
+
+    def tick(self, t: float, due: Sequence[tuple["Component", Any]],
+             bus: dict[str, float]) -> None:
+        """An ordinary tick, in which a flowing component with a live forecast
+        takes its next forecast values instead of stepping, as long as the
+        inputs it reads are those the forecast assumed."""
+        update = bus.update
+        for c, step in due:
+            live = self.live.get(c)
+            if live is not None:
+                if live.expects(bus):
+                    update(live.next())
+                    continue
+                self.current = c
+                self._drop(c)
+            self.current = c
+            out = step(t, bus)
+            if out:
+                update(out)
+        self.current = None
+
+    def begin(self) -> None:
+        """Forget the forecasts of an earlier run: each run starts afresh."""
+        self.live.clear()
+        self.current = None
+
+    @property
+    def idle(self) -> bool:
+        """No forecast is live: ordinary ticks need not go through :meth:`tick`."""
+        return not self.live
+
+    def finish(self) -> None:
+        """Apply what the live forecasts used; call at the end of a run."""
+        for c in list(self.live):
+            self.current = c
+            self._drop(c)
+        self.current = None
+
+    def _drop(self, c: "Component") -> None:
+        live = self.live.pop(c, None)
+        if live is not None and live.offset:
+            live.forecast.commit(live.offset)
 
     def _quiet(self, c: "Component", t: "np.ndarray", bus: Mapping[str, float],
                outputs: Mapping[str, "np.ndarray"]) -> int:
@@ -166,6 +217,77 @@ class Planner:
             else:
                 inputs[s] = outputs[s]
         return inputs
+
+
+class _Live:
+    """A forecast in use: what it assumed, and how far the run has taken it."""
+
+    __slots__ = ("forecast", "inputs", "offset", "length")
+
+    def __init__(self, forecast: Forecast, inputs: Mapping[str, "np.ndarray"]) -> None:
+        self.forecast = forecast
+        self.inputs = inputs
+        self.offset = 0
+        self.length = len(next(iter(forecast.outputs.values())))
+
+    def covers(self, inputs: Mapping[str, "np.ndarray"], n: int) -> bool:
+        """Whether the next ``n`` steps are forecast, for these very inputs."""
+        import numpy as np
+
+        i = self.offset
+        if i + n > self.length:
+            return False
+        return all(np.array_equal(a, self.inputs[s][i:i + n]) for s, a in inputs.items())
+
+    def ahead(self, n: int) -> dict[str, "np.ndarray"]:
+        i = self.offset
+        return {s: a[i:i + n] for s, a in self.forecast.outputs.items()}
+
+    def expects(self, bus: Mapping[str, float]) -> bool:
+        """Whether the next step is forecast and the bus holds its inputs."""
+        i = self.offset
+        return i < self.length and all(bus[s] == a[i] for s, a in self.inputs.items())
+
+    def next(self) -> dict[str, float]:
+        """The next step's outputs, taken."""
+        i = self.offset
+        self.offset = i + 1
+        return {s: float(a[i]) for s, a in self.forecast.outputs.items()}
+
+
+#: how closely a skipping run must reproduce the stepped one: forecasts may
+#: sum in another order than the steps, not compute something else
+RTOL, ATOL = 1e-9, 1e-12
+
+
+def verify(schedule: Any, config: Mapping[str, Any], seconds: float, fidelity: str) -> str | None:
+    """Run ``config`` skipping ahead and stepped; say where they part, if they do.
+
+    Returns None when the schedule does not skip or the two traces agree (to
+    ``RTOL``/``ATOL``), else a message naming the first signal that differs,
+    when, and the component that writes it.
+    """
+    import numpy as np
+
+    if schedule.planner() is None:
+        return None
+    skipped = schedule.run(config, seconds=seconds, fidelity=fidelity)
+    stepped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=False)
+    first: tuple[int, str] | None = None
+    for name, a in skipped.signals.items():
+        b = stepped.signals[name]
+        bad = np.flatnonzero(~np.isclose(a, b, rtol=RTOL, atol=ATOL, equal_nan=True))
+        if len(bad) and (first is None or bad[0] < first[0]):
+            first = (int(bad[0]), name)
+    if first is None:
+        return None
+    i, name = first
+    writer = next(c.label for c in schedule.ordered if name in c.writes)
+    return (f"skipping ahead changed the {fidelity} run: {name!r} (written by {writer!r}) "
+            f"is {skipped.signals[name][i]!r} where stepping every tick gives "
+            f"{stepped.signals[name][i]!r}, at t={i * skipped.period:.4f} s; the forecast() "
+            f"or quiet() of {writer!r} or of a component it reads does not agree with "
+            f"its step()")
 
 
 def _flow_order(flows: list["Component"]) -> list["Component"] | None:

@@ -242,7 +242,11 @@ class Space:
         if unknown:
             raise SpaceError(f"configuration has unknown parameter(s) {sorted(unknown)}; "
                              f"the space declares {', '.join(self.names)}")
-        full = {**self.defaults(), **dict(config)}
+        names = self.names
+        if all(n in config for n in names):   # the search's configurations are whole
+            full = {n: config[n] for n in names}
+        else:
+            full = {**self.defaults(), **dict(config)}
         self.check(full)
         return full
 

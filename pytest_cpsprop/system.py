@@ -127,7 +127,7 @@ class Trace:
         return np.arange(n) * self.period
 
     def __len__(self) -> int:
-        return len(self.times)
+        return len(next(iter(self.signals.values()))) if self.signals else 0
 
 
 @dataclass
@@ -375,177 +375,258 @@ def run(components: Sequence[Component], config: Mapping[str, Any], *,
         seconds: float, sample_rate: float, fidelity: str,
         timeout: float | None = None, record: Sequence[str] | None = None,
         skip_ahead: bool = True) -> Trace:
-    """Run ``components`` for ``seconds`` and record the signals they write.
+    """Run ``components`` once: ``Schedule(components, sample_rate).run(...)``."""
+    return Schedule(components, sample_rate).run(
+        config, seconds=seconds, fidelity=fidelity, timeout=timeout, record=record,
+        skip_ahead=skip_ahead)
+
+
+class Schedule:
+    """When each component steps and when the bus is sampled, worked out once.
 
     The base tick is the fastest component rate; a component at a slower rate
     steps every ``base / rate`` ticks and holds its outputs in between. Signals
-    (all, or those in ``record``) are sampled every ``base / sample_rate``
-    ticks, after the tick's steps. The loop is the surrogate's hot path: the
-    schedule of one hyper-period is computed once, and a sample is one C-level
-    ``itemgetter`` call.
-
-    With ``skip_ahead`` (the default), a single-rate run whose components all
-    offer ``forecast`` or ``quiet`` steps over its quiet stretches at once
-    (``skipping.py``); ``skip_ahead=False`` steps every tick, the reference the
-    skipping run must reproduce.
+    are sampled every ``base / sample_rate`` ticks, after the tick's steps.
+    A search runs the same slice thousands of times, so the execution order,
+    the step table of one hyper-period and the skipping plan are computed
+    here, once, and :meth:`run` only runs.
     """
-    import operator
 
-    import numpy as np
+    def __init__(self, components: Sequence[Component], sample_rate: float) -> None:
+        self.ordered = execution_order(components)
+        self.sample_rate = float(sample_rate)
+        self.base = max([float(c.rate) for c in self.ordered] + [self.sample_rate])
+        strides = [int(round(self.base / c.rate)) for c in self.ordered]
+        self.record_stride = int(round(self.base / self.sample_rate))
+        self.period = math.lcm(*strides, self.record_stride)
+        self.table = [[(c, c.step) for c, k in zip(self.ordered, strides) if tick % k == 0]
+                      for tick in range(self.period)]
+        self.written = sorted({s for c in self.ordered for s in c.writes})
+        self.unwritten = sorted({s for c in self.ordered for s in c.reads} - set(self.written))
+        self._planner: Any = None
 
-    ordered = execution_order(components)
-    base = max([float(c.rate) for c in ordered] + [float(sample_rate)])
-    strides = [int(round(base / c.rate)) for c in ordered]
-    record_stride = int(round(base / sample_rate))
-    n_ticks = int(math.ceil(seconds * base - 1e-9))
-    written = sorted({s for c in ordered for s in c.writes})
-    names = written if record is None else [s for s in written if s in set(record)]
-    bus: dict[str, float] = {s: 0.0 for s in written}
-    for c in ordered:
-        for s in c.reads:
-            bus.setdefault(s, 0.0)
-    period = math.lcm(*strides, record_stride)
-    schedule = [[(c, c.step) for c, k in zip(ordered, strides) if tick % k == 0]
-                for tick in range(period)]
-    sample = operator.itemgetter(*names) if names else (lambda bus: ())
-    rows: list = []
-    chunks: list = []   # recorded samples: arrays of stretches, then rows of ticks
-    started = _time.perf_counter()
-    current: Component | None = None
-    t = 0.0
-    update = bus.update
-    try:
-        for c in ordered:
-            current = c
-            update(_checked(c, c.reset(dict(config)), t))
-        rows.append(sample(bus))
-        append = rows.append
-        # The first hyper-period is checked: components must write what they declare.
-        first = min(period, n_ticks)
-        for tick in range(first):
-            t = tick / base
-            for current, step in schedule[tick]:
-                update(_checked(current, step(t, bus), t))
-            if (tick + 1) % record_stride == 0:
-                append(sample(bus))
-        # The rest runs in chunks of whole hyper-periods, about a simulated second
-        # each; the wall clock is looked at between chunks. ``current`` names the
-        # component if a step raises.
-        chunk = period * max(1, -(-int(base) // period))
-        if timeout is not None and _time.perf_counter() - started > timeout:
-            _timed_out(fidelity, timeout, t, seconds, config)
-        planner = None
-        if skip_ahead and period == 1 and first < n_ticks:
+    def planner(self) -> Any:
+        """The skipping plan (``skipping.Planner``), or None when this schedule
+        cannot skip ahead: several rates, a sample less often than every tick,
+        or a component that offers neither ``forecast`` nor ``quiet``."""
+        if self._planner is None:
             from .skipping import Planner
 
-            planner = Planner.for_run(ordered, base)
-        if planner is not None:
-            t = _skip_ahead(planner, schedule[0], bus, names, sample, rows, chunks,
-                            first, n_ticks, base,
-                            lambda t: timeout is not None
-                            and _time.perf_counter() - started > timeout
-                            and _timed_out(fidelity, timeout, t, seconds, config),
-                            fidelity, config)
-        elif period == 1:  # one rate: every component steps, and the bus is sampled, each tick
-            due = schedule[0]
-            for start in range(first, n_ticks, chunk):
-                for tick in range(start, min(start + chunk, n_ticks)):
+            single = self.period == 1
+            self._planner = (single and Planner.for_run(self.ordered, self.base)) or False
+        return self._planner or None
+
+    def run(self, config: Mapping[str, Any], *, seconds: float, fidelity: str,
+            timeout: float | None = None, record: Sequence[str] | None = None,
+            skip_ahead: bool = True) -> Trace:
+        """Run for ``seconds`` and record the signals written (all, or ``record``).
+
+        With ``skip_ahead`` (the default) a schedule that can skip ahead steps
+        over its quiet stretches at once (``skipping.py``); ``skip_ahead=False``
+        steps every tick, the reference a skipping run must reproduce.
+        """
+        return _Run(self, config, seconds, fidelity, timeout, record).go(skip_ahead)
+
+
+class _Run:
+    """One run of a Schedule: the bus, the recorded samples and the clock.
+
+    The loops are the surrogate's hot path: they keep what they touch in
+    local variables, and a sample is one C-level ``itemgetter`` call.
+    """
+
+    def __init__(self, schedule: Schedule, config: Mapping[str, Any], seconds: float,
+                 fidelity: str, timeout: float | None, record: Sequence[str] | None) -> None:
+        import operator
+
+        self.s = schedule
+        self.config = config
+        self.seconds = seconds
+        self.fidelity = fidelity
+        self.timeout = timeout
+        self.n_ticks = int(math.ceil(seconds * schedule.base - 1e-9))
+        wanted = None if record is None else set(record)
+        self.names = [s for s in schedule.written if wanted is None or s in wanted]
+        self.sample = (operator.itemgetter(*self.names) if self.names
+                       else (lambda bus: ()))
+        self.bus: dict[str, float] = dict.fromkeys(schedule.written, 0.0)
+        self.bus.update(dict.fromkeys(schedule.unwritten, 0.0))
+        self.rows: list = []       # samples of ordinary ticks, one tuple each
+        self.chunks: list = []     # samples as arrays: stretches, and rows flushed
+        self.started = _time.perf_counter()
+
+    def go(self, skip_ahead: bool) -> Trace:
+        s = self.s
+        try:
+            first = self._checked_start()
+            planner = s.planner() if skip_ahead and first < self.n_ticks else None
+            if planner is not None:
+                self._skipping(planner, first)
+            elif s.period == 1:
+                self._single_rate(first)
+            else:
+                self._multi_rate(first)
+        finally:
+            for c in s.ordered:
+                try:
+                    c.close()
+                except Exception:  # a failing cleanup must not hide the run's own error
+                    pass
+        return self._trace()
+
+    # -- the loops ---------------------------------------------------------------
+    def _checked_start(self) -> int:
+        """Reset, then the first hyper-period, checking that components write
+        what they declare. Returns the number of ticks run."""
+        s, bus = self.s, self.bus
+        current: Component | None = None
+        t = 0.0
+        try:
+            for current in s.ordered:
+                bus.update(_checked(current, current.reset(dict(self.config)), t))
+            self.rows.append(self.sample(bus))
+            first = min(s.period, self.n_ticks)
+            for tick in range(first):
+                t = tick / s.base
+                for current, step in s.table[tick]:
+                    bus.update(_checked(current, step(t, bus), t))
+                if (tick + 1) % s.record_stride == 0:
+                    self.rows.append(self.sample(bus))
+        except Exception as exc:
+            self._fault(exc, current, t)
+        self._check_clock(t)
+        return first
+
+    def _single_rate(self, first: int) -> None:
+        """Every component steps, and the bus is sampled, on each tick."""
+        base, bus, due, sample = self.s.base, self.bus, self.s.table[0], self.sample
+        update, append = bus.update, self.rows.append
+        current: Component | None = None
+        t = first / base
+        try:
+            for start in range(first, self.n_ticks, self._chunk()):
+                for tick in range(start, min(start + self._chunk(), self.n_ticks)):
                     t = tick / base
                     for current, step in due:  # noqa: B007
                         out = step(t, bus)
                         if out:
                             update(out)
                     append(sample(bus))
-                if timeout is not None and _time.perf_counter() - started > timeout:
-                    _timed_out(fidelity, timeout, t, seconds, config)
-        else:
-            recorded = [(tick + 1) % record_stride == 0 for tick in range(period)]
-            for start in range(first, n_ticks, chunk):
-                for tick in range(start, min(start + chunk, n_ticks)):
+                self._check_clock(t)
+        except Exception as exc:
+            self._fault(exc, current, t)
+
+    def _multi_rate(self, first: int) -> None:
+        s, bus, sample = self.s, self.bus, self.sample
+        base, period, table = s.base, s.period, s.table
+        update, append = bus.update, self.rows.append
+        recorded = [(tick + 1) % s.record_stride == 0 for tick in range(period)]
+        current: Component | None = None
+        t = first / base
+        try:
+            for start in range(first, self.n_ticks, self._chunk()):
+                for tick in range(start, min(start + self._chunk(), self.n_ticks)):
                     t = tick / base
                     phase = tick % period
-                    for current, step in schedule[phase]:  # noqa: B007
+                    for current, step in table[phase]:  # noqa: B007
                         out = step(t, bus)
                         if out:
                             update(out)
                     if recorded[phase]:
                         append(sample(bus))
-                if timeout is not None and _time.perf_counter() - started > timeout:
-                    _timed_out(fidelity, timeout, t, seconds, config)
-    except (SimulationError, KeyboardInterrupt):
-        raise
-    except Exception as exc:
+                self._check_clock(t)
+        except Exception as exc:
+            self._fault(exc, current, t)
+
+    def _skipping(self, planner: Any, first: int) -> None:
+        """The single-rate loop, skipping ahead over quiet stretches.
+
+        A stretch ends at a tick where something discrete happens; that tick
+        runs as an ordinary one. When no stretch can start, ordinary ticks run
+        in bursts that double in length, so that a busy phase (a canopy
+        opening, a transient) does not pay for a failed forecast on every tick.
+        """
+        import numpy as np
+
+        base, bus, due, sample = self.s.base, self.bus, self.s.table[0], self.sample
+        names, rows, n_ticks = self.names, self.rows, self.n_ticks
+        update, append = bus.update, rows.append
+        tick, burst, t = first, 1, first / base
+        current: Component | None = None
+        planner.begin()
+        try:
+            while tick < n_ticks:
+                current = None
+                m, outputs = planner.stretch(tick, n_ticks - tick, bus)
+                if m:
+                    self._flush()
+                    for name, values in outputs.items():
+                        bus[name] = float(values[-1])
+                    columns = [outputs[name] if name in outputs else np.full(m, bus[name])
+                               for name in names]
+                    self.chunks.append(np.column_stack(columns) if columns
+                                       else np.empty((m, 0)))
+                    tick += m
+                    burst = 1
+                else:
+                    burst = min(2 * burst, int(base))
+                end = min(tick + (1 if m else burst), n_ticks)
+                while tick < end:
+                    t = tick / base
+                    if planner.idle:
+                        for current, step in due:  # noqa: B007
+                            out = step(t, bus)
+                            if out:
+                                update(out)
+                    else:
+                        planner.tick(t, due, bus)
+                    append(sample(bus))
+                    tick += 1
+                self._check_clock(t)
+            planner.finish()
+        except Exception as exc:
+            self._fault(exc, current or planner.current, t)
+
+    # -- helpers -----------------------------------------------------------------
+    def _chunk(self) -> int:
+        """Ticks between looks at the wall clock: whole hyper-periods, about a
+        simulated second."""
+        period = self.s.period
+        return period * max(1, -(-int(self.s.base) // period))
+
+    def _check_clock(self, t: float) -> None:
+        if self.timeout is not None and _time.perf_counter() - self.started > self.timeout:
+            _timed_out(self.fidelity, self.timeout, t, self.seconds, self.config)
+
+    def _fault(self, exc: BaseException, current: Component | None, t: float) -> None:
+        """Re-raise a component's exception as a SimulationError naming it."""
+        if isinstance(exc, (SimulationError, KeyboardInterrupt)):
+            raise exc
         name = current.label if current is not None else "?"
         raise SimulationError(
             f"component {name!r} raised {type(exc).__name__}: {exc} at t={t:.4f} s "
-            f"({fidelity} run)", component=name, time=t, config=dict(config)) from exc
-    finally:
-        for c in ordered:
-            try:
-                c.close()
-            except Exception:  # a failing cleanup must not hide the run's own error
-                pass
-    chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(names)))
-    table = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
-    columns = {s: np.ascontiguousarray(table[:, i]) for i, s in enumerate(names)}
-    return Trace(period=1.0 / sample_rate, signals=columns, config=dict(config),
-                 fidelity=fidelity, components=tuple(c.label for c in ordered),
-                 seconds=_time.perf_counter() - started)
+            f"({self.fidelity} run)", component=name, time=t,
+            config=dict(self.config)) from exc
 
+    def _flush(self) -> None:
+        import numpy as np
 
-def _skip_ahead(planner: Any, due: Sequence[tuple[Component, Any]], bus: dict[str, float],
-                names: Sequence[str], sample: Any, rows: list, chunks: list,
-                first: int, n_ticks: int, base: float, check_clock: Any,
-                fidelity: str, config: Mapping[str, Any]) -> float:
-    """The single-rate loop, skipping ahead over quiet stretches (``skipping.py``).
+        if self.rows:
+            rows = self.rows
+            self.chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(self.names)))
+            rows.clear()
 
-    A stretch ends at a tick where something discrete happens; that tick runs
-    as an ordinary one. When no stretch can start, ordinary ticks run in bursts
-    that double in length, so that a busy phase (a canopy opening, a
-    transient) does not pay for a failed forecast on every tick.
-    """
-    import numpy as np
+    def _trace(self) -> Trace:
+        import numpy as np
 
-    update = bus.update
-    append = rows.append
-    tick, burst, t = first, 1, first / base
-    current: Component | None = None
-    try:
-        while tick < n_ticks:
-            current = None
-            m, outputs = planner.stretch(tick, n_ticks - tick, bus)
-            if m:
-                if rows:
-                    chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(names)))
-                    rows.clear()
-                for s, values in outputs.items():
-                    bus[s] = float(values[-1])
-                columns = [outputs[s] if s in outputs else np.full(m, bus[s]) for s in names]
-                chunks.append(np.column_stack(columns) if columns else np.empty((m, 0)))
-                tick += m
-                burst = 1
-            else:
-                burst = min(2 * burst, int(base))
-            end = min(tick + (1 if m else burst), n_ticks)
-            while tick < end:
-                t = tick / base
-                for current, step in due:  # noqa: B007
-                    out = step(t, bus)
-                    if out:
-                        update(out)
-                append(sample(bus))
-                tick += 1
-            check_clock(t)
-    except (SimulationError, KeyboardInterrupt):
-        raise
-    except Exception as exc:
-        who = current or planner.current
-        name = who.label if who is not None else "?"
-        raise SimulationError(
-            f"component {name!r} raised {type(exc).__name__}: {exc} at t={t:.4f} s "
-            f"({fidelity} run, skipping ahead)", component=name, time=t,
-            config=dict(config)) from exc
-    return t
+        self._flush()
+        chunks = self.chunks or [np.empty((0, len(self.names)))]
+        table = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+        columns = {s: np.ascontiguousarray(table[:, i]) for i, s in enumerate(self.names)}
+        return Trace(period=1.0 / self.s.sample_rate, signals=columns,
+                     config=dict(self.config), fidelity=self.fidelity,
+                     components=tuple(c.label for c in self.s.ordered),
+                     seconds=_time.perf_counter() - self.started)
 
 
 def _timed_out(fidelity: str, timeout: float, t: float, seconds: float,

@@ -36,7 +36,7 @@ from .constants import GOTO, IDLE, LAND, PARACHUTE, TAKE_OFF
 
 __all__ = ["IDLE", "TAKE_OFF", "GOTO", "LAND", "PARACHUTE", "MissionManager",
            "PositionController", "AttitudeController", "Mixer", "PositionLaw",
-           "patrol_waypoints", "waypoint_reached", "HOME", "force", "clip_thrust"]
+           "patrol_waypoints", "waypoint_reached", "HOME", "force", "horizontal_law"]
 
 HOME = (0.0, 0.0)
 
@@ -173,6 +173,13 @@ class MissionManager(Component):
 _VZ_LIMIT = K.VEL_I_LIMIT / K.VEL_KI_Z
 _VXY_LIMIT = K.VEL_I_LIMIT / K.VEL_KI_XY
 _TAN_MAX_TILT = math.tan(K.MAX_TILT)
+# The constants of the horizontal law and of the thrust vector, bound once:
+# the reduced model evaluates them a few hundred times per run.
+_KP_XY, _KV_XY, _KI_XY = K.POS_KP_XY, K.VEL_KP_XY, K.VEL_KI_XY
+_SPEED_XY, _ACCEL_XY = K.MAX_SPEED_XY, K.MAX_ACCEL_XY
+_MASS, _GRAVITY = K.MASS, K.GRAVITY
+_MIN_THRUST, _MAX_THRUST = K.MIN_THRUST, K.MAX_TOTAL_THRUST
+_hypot, _sqrt = math.hypot, math.sqrt
 
 
 class PositionLaw:
@@ -195,9 +202,10 @@ class PositionLaw:
       [``MIN_THRUST``, ``MAX_TOTAL_THRUST``] (the mixer's maximum).
 
     ``thrust`` runs the three parts in one step, as ``position_ctrl`` does.
-    They are also methods of their own (``horizontal``, ``vertical``,
-    ``force``) because the reduced model steps the slow horizontal part less
-    often than the vertical one, with a law of its own period.
+    The parts are also callable on their own (the methods ``horizontal`` and
+    ``vertical``, the function ``force``) because the reduced model steps the
+    slow horizontal part less often than the vertical one, with a law of its
+    own period.
     """
 
     __slots__ = ("dt", "ix", "iy", "iz")
@@ -219,28 +227,8 @@ class PositionLaw:
     def horizontal(self, sp_x: float, sp_y: float, x: float, y: float,
                    vx: float, vy: float) -> tuple[float, float]:
         """Horizontal acceleration command (ax, ay), norm-limited."""
-        dt = self.dt
-        # position -> velocity set point, limited in norm
-        vsx = K.POS_KP_XY * (sp_x - x)
-        vsy = K.POS_KP_XY * (sp_y - y)
-        speed = math.hypot(vsx, vsy)
-        if speed > K.MAX_SPEED_XY:
-            k = K.MAX_SPEED_XY / speed
-            vsx *= k
-            vsy *= k
-        ex, ey = vsx - vx, vsy - vy
-        lim = _VXY_LIMIT
-        ix = self.ix + ex * dt
-        self.ix = ix = -lim if ix < -lim else lim if ix > lim else ix
-        iy = self.iy + ey * dt
-        self.iy = iy = -lim if iy < -lim else lim if iy > lim else iy
-        ax = K.VEL_KP_XY * ex + K.VEL_KI_XY * ix
-        ay = K.VEL_KP_XY * ey + K.VEL_KI_XY * iy
-        acc = math.hypot(ax, ay)
-        if acc > K.MAX_ACCEL_XY:
-            k = K.MAX_ACCEL_XY / acc
-            ax *= k
-            ay *= k
+        ax, ay, self.ix, self.iy = horizontal_law(self.dt, sp_x, sp_y, x, y, vx, vy,
+                                                  self.ix, self.iy)
         return ax, ay
 
     def vertical(self, sp_z: float, z: float, vz: float, landing: bool) -> float:
@@ -260,22 +248,51 @@ class PositionLaw:
             K.MAX_ACCEL_UP if az > K.MAX_ACCEL_UP else az
 
 
+def horizontal_law(dt: float, sp_x: float, sp_y: float, x: float, y: float,
+                   vx: float, vy: float, ix: float, iy: float
+                   ) -> tuple[float, float, float, float]:
+    """One step of the horizontal law: (ax, ay) and the new integrals (ix, iy).
+
+    A pure function, so that the reduced model can keep its horizontal state
+    in one tuple; ``PositionLaw.horizontal`` keeps the integrals itself.
+    """
+    # position -> velocity set point, limited in norm
+    vsx = _KP_XY * (sp_x - x)
+    vsy = _KP_XY * (sp_y - y)
+    speed = _hypot(vsx, vsy)
+    if speed > _SPEED_XY:
+        k = _SPEED_XY / speed
+        vsx *= k
+        vsy *= k
+    ex, ey = vsx - vx, vsy - vy
+    lim = _VXY_LIMIT
+    ix += ex * dt
+    ix = -lim if ix < -lim else lim if ix > lim else ix
+    iy += ey * dt
+    iy = -lim if iy < -lim else lim if iy > lim else iy
+    ax = _KV_XY * ex + _KI_XY * ix
+    ay = _KV_XY * ey + _KI_XY * iy
+    acc = _hypot(ax, ay)
+    if acc > _ACCEL_XY:
+        k = _ACCEL_XY / acc
+        ax *= k
+        ay *= k
+    return ax, ay, ix, iy
+
+
 def force(ax: float, ay: float, az: float) -> tuple[float, float, float, float]:
-    """(fx, fy, fz, thrust): f = m (a + g e_z), tilt-limited, and its clipped norm."""
-    fx, fy, fz = K.MASS * ax, K.MASS * ay, K.MASS * (az + K.GRAVITY)
-    fh = math.hypot(fx, fy)
+    """(fx, fy, fz, thrust): f = m (a + g e_z), tilt-limited, and its norm
+    clipped to what the mixer can give, [MIN_THRUST, MAX_TOTAL_THRUST]."""
+    fx, fy, fz = _MASS * ax, _MASS * ay, _MASS * (az + _GRAVITY)
+    fh = _hypot(fx, fy)
     fh_max = fz * _TAN_MAX_TILT
     if fh > fh_max:
         k = fh_max / fh
         fx *= k
         fy *= k
-    return fx, fy, fz, clip_thrust(math.sqrt(fx * fx + fy * fy + fz * fz))
-
-
-def clip_thrust(thrust: float) -> float:
-    """The total thrust the mixer can give: within [MIN_THRUST, MAX_TOTAL_THRUST]."""
-    return K.MIN_THRUST if thrust < K.MIN_THRUST else \
-        K.MAX_TOTAL_THRUST if thrust > K.MAX_TOTAL_THRUST else thrust
+    thrust = _sqrt(fx * fx + fy * fy + fz * fz)
+    return fx, fy, fz, (_MIN_THRUST if thrust < _MIN_THRUST else
+                        _MAX_THRUST if thrust > _MAX_THRUST else thrust)
 
 
 class PositionController(Component):

@@ -154,7 +154,7 @@ from pytest_cpsprop.system import Component
 from . import constants as K
 from .airframe import wind_vector
 from .constants import GOTO, PARACHUTE
-from .flight import PositionLaw, force, patrol_waypoints, waypoint_reached
+from .flight import PositionLaw, force, horizontal_law, patrol_waypoints, waypoint_reached
 
 CONTROL_DT = 1.0 / K.CONTROL_RATE
 
@@ -319,25 +319,24 @@ class VerticalFlight(Component):
         self.stride = horizontal_stride(CONTROL_DT)
         self._plant = plant_coefficients(CONTROL_DT)
         self._plant_xy = plant_coefficients(self.stride * CONTROL_DT)
-        self.law = PositionLaw(CONTROL_DT)                    # the vertical channel's
-        self.law_xy = PositionLaw(self.stride * CONTROL_DT)   # the horizontal channel's
+        self.law = PositionLaw(CONTROL_DT)      # the vertical channel's
+        self._dt_xy = self.stride * CONTROL_DT   # the horizontal channel's period
         self._out = dict.fromkeys(self.writes, 0.0)
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
         self.cruise_alt = float(config["cruise_alt"])
         self.z = self.cruise_alt
         self.v = 0.0
-        self.x = self.y = self.vx = self.vy = 0.0
-        self.ax = self.ay = 0.0        # the horizontal command, held between its steps
+        # the horizontal channel: position, velocity, the command held between
+        # its steps, the law's integrals and the waypoint flown to
+        self.xy = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
         self.phase = 0                 # control periods since the last horizontal step
         self.waypoints = patrol_waypoints(config["waypoint_dist"])
-        self.index = 0
         self.wind = wind_vector(float(config["wind_speed"]), float(config["wind_dir"]))
         # the wind enters each horizontal axis as a constant force c_d w
         self._wind_force = (K.BODY_DRAG * self.wind[0], K.BODY_DRAG * self.wind[1])
         self.landed = False
         self.law.reset()
-        self.law_xy.reset()
         out = self._out
         out["altitude"], out["climb_rate"] = self.z, 0.0
         out["thrust"] = K.MASS * K.GRAVITY
@@ -352,7 +351,7 @@ class VerticalFlight(Component):
             az = self.law.vertical(bus["sp_z"], self.z, self.v, False)
             if self.phase == 0:
                 self._horizontal_step(az)
-            fx, fy, fz, thrust = force(self.ax, self.ay, az)
+            fx, fy, fz, thrust = force(self.xy[4], self.xy[5], az)
             if thrust == K.MIN_THRUST or thrust == K.MAX_TOTAL_THRUST:
                 # possibly clipped: the rotors give T_c along the commanded direction
                 fz *= thrust / math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -364,9 +363,7 @@ class VerticalFlight(Component):
             self.phase = (self.phase + 1) % self.stride
         else:
             thrust = 0.0
-            state = _fall((self.x, self.y, self.z, self.vx, self.vy, self.v),
-                          bus["canopy"], self.wind)
-            self._set_fall(state)
+            self._set_fall(_fall(self._fall_state(), bus["canopy"], self.wind))
         out["altitude"], out["climb_rate"], out["thrust"] = self.z, self.v, thrust
         return out
 
@@ -378,25 +375,37 @@ class VerticalFlight(Component):
         state moves to the end of the step at once. Returns the thrust of
         the new command at vertical acceleration ``az``.
         """
-        x, y, vx, vy = self.x, self.y, self.vx, self.vy
-        target = self.waypoints[self.index]
+        x, y, vx, vy, _, _, ix, iy, index = self.xy
+        waypoints = self.waypoints
+        target = waypoints[index]
         if waypoint_reached(x, y, self.z, target, self.cruise_alt):
-            self.index = (self.index + 1) % len(self.waypoints)
-            target = self.waypoints[self.index]
-        self.ax, self.ay = self.law_xy.horizontal(target[0], target[1], x, y, vx, vy)
-        fx, fy, _, thrust = force(self.ax, self.ay, az)
+            index = (index + 1) % len(waypoints)
+            target = waypoints[index]
+        ax, ay, ix, iy = horizontal_law(self._dt_xy, target[0], target[1], x, y, vx, vy,
+                                        ix, iy)
+        fx, fy, _, thrust = force(ax, ay, az)
         a01, a11, b0, b1 = self._plant_xy
         wfx, wfy = self._wind_force
-        u = fx + wfx
-        self.x = x + a01 * vx + b0 * u
-        self.vx = a11 * vx + b1 * u
-        u = fy + wfy
-        self.y = y + a01 * vy + b0 * u
-        self.vy = a11 * vy + b1 * u
+        ux, uy = fx + wfx, fy + wfy
+        self.xy = (x + a01 * vx + b0 * ux, y + a01 * vy + b0 * uy,
+                   a11 * vx + b1 * ux, a11 * vy + b1 * uy, ax, ay, ix, iy, index)
         return thrust
 
+    @property
+    def x(self) -> float:
+        return self.xy[0]
+
+    @property
+    def y(self) -> float:
+        return self.xy[1]
+
+    def _fall_state(self) -> tuple[float, ...]:
+        x, y, vx, vy = self.xy[:4]
+        return x, y, self.z, vx, vy, self.v
+
     def _set_fall(self, state: tuple[float, ...]) -> None:
-        self.x, self.y, self.z, self.vx, self.vy, self.v = state
+        x, y, self.z, vx, vy, self.v = state
+        self.xy = (x, y, vx, vy) + self.xy[4:]
         if self.z <= 0.0:
             self.landed = True
 
@@ -425,41 +434,35 @@ class VerticalFlight(Component):
         0.0, so z and v stay bit for bit; a clipped thrust would move them,
         and is left to ``step``.
         """
-        start = (self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
-                 self.law_xy.ix, self.law_xy.iy)
+        start = self.xy
         first = (self.stride - self.phase) % self.stride    # periods on the held command
         steps = 0 if n <= first else 1 + (n - 1 - first) // self.stride
-        thrusts = [force(self.ax, self.ay, 0.0)[3]] if first else []
+        thrusts = [force(start[4], start[5], 0.0)[3]] if first else []
         states = []
+        horizontal_step, append, keep = self._horizontal_step, thrusts.append, states.append
         for _ in range(steps):
-            thrusts.append(self._horizontal_step(0.0))
-            states.append((self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
-                           self.law_xy.ix, self.law_xy.iy))
-        self._restore(start)
+            append(horizontal_step(0.0))
+            keep(self.xy)
+        self.xy = start
         if K.MIN_THRUST in thrusts or K.MAX_TOTAL_THRUST in thrusts:
             return None
         counts = [first] * bool(first) + [self.stride] * steps
-        thrust = np.repeat(thrusts, counts)[:n]
         outputs = self._held(n, 0.0)
-        outputs["thrust"] = thrust
+        outputs["thrust"] = np.repeat(thrusts, counts)[:n]
         phase = self.phase
 
         def commit(m: int) -> None:
             done = 0 if m <= first else 1 + (m - 1 - first) // self.stride
             if done:
-                self._restore(states[done - 1])
+                self.xy = states[done - 1]
             self.phase = (phase + m) % self.stride
 
         return Forecast(outputs, commit)
 
-    def _restore(self, state: tuple) -> None:
-        (self.x, self.y, self.vx, self.vy, self.ax, self.ay, self.index,
-         self.law_xy.ix, self.law_xy.iy) = state
-
     def _forecast_fall(self, canopy: np.ndarray) -> Forecast:
         """Unpowered: the fall stepped here, period by period, to the ground."""
         n = len(canopy)
-        state = (self.x, self.y, self.z, self.vx, self.vy, self.v)
+        state = self._fall_state()
         states = []
         wind = self.wind
         for c in canopy.tolist():
