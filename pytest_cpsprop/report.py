@@ -131,7 +131,7 @@ def summary_rows(results: Iterable[R.CpsResult]) -> list[str]:
             f"{'agree':>7} {'t_sur':>7} {'t_full':>7}"]
     for r in results:
         name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
-        sur = r.surrogate.verdict if r.surrogate else ("error" if r.error else "-")
+        sur = "error" if r.error else (r.surrogate.verdict if r.surrogate else "-")
         full = r.full.verdict if r.full else "-"
         agree = "-"
         if r.agreement and r.agreement.get("configs"):

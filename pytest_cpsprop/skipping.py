@@ -125,6 +125,7 @@ class Planner:
                 return 0, {}
         t = t[:m]   # the flows need not look past a cut already known
         fresh = {}
+        forecast_all = True
         for c in self.flows:
             self.current = c
             inputs = self._inputs(c, len(t), bus, outputs)
@@ -135,18 +136,23 @@ class Planner:
             self._drop(c)
             forecast = c.forecast(t, inputs)
             if forecast is None:
-                return 0, {}
+                forecast_all = False
+                break
             _check_forecast(c, forecast, len(t))
             fresh[c] = _Live(forecast, inputs)
             outputs.update(forecast.outputs)
-        for c in self.late:
+        for c in self.late if forecast_all else ():
             m = min(m, self._quiet(c, t, bus, outputs))
             if m <= 0:
-                return 0, {}
+                break
+        # forecasts made hold even when no stretch starts: the ordinary ticks
+        # take their values, and a later stretch goes on with them
         self.live.update(fresh)
+        self.current = None
+        if not forecast_all or m <= 0:
+            return 0, {}
         for live in self.live.values():
             live.offset += m
-        self.current = None
         return m, {s: a[:m] for s, a in outputs.items()}
 
     def tick(self, t: float, due: Sequence[tuple["Component", Any]],
@@ -284,8 +290,8 @@ def verify(schedule: Any, config: Mapping[str, Any], seconds: float, fidelity: s
     i, name = first
     writer = next(c.label for c in schedule.ordered if name in c.writes)
     return (f"skipping ahead changed the {fidelity} run: {name!r} (written by {writer!r}) "
-            f"is {skipped.signals[name][i]!r} where stepping every tick gives "
-            f"{stepped.signals[name][i]!r}, at t={i * skipped.period:.4f} s; the forecast() "
+            f"is {float(skipped.signals[name][i])!r} where stepping every tick gives "
+            f"{float(stepped.signals[name][i])!r}, at t={i * skipped.period:.4f} s; the forecast() "
             f"or quiet() of {writer!r} or of a component it reads does not agree with "
             f"its step()")
 
