@@ -11,7 +11,8 @@ with like; nothing here is a timed test. The sections (see
 ``surrogate_vs_full``
     median wall seconds of one surrogate run (the parachute property's slice,
     judged) and of one full PyBullet run (judged) on the same configurations
-    of the flawed example drone, and their ratio.
+    of the flawed example drone, and their ratio; also the surrogate timed
+    back to back, as a search runs it.
 ``stl_eval``
     rtamt against the numpy STL engine (``benchmarks/stl_eval.measure``).
 ``time_to_confirmed_s``
@@ -240,8 +241,13 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         tf, f = _timed(lambda: ch.oracle.judge(ch.run_full(c)))
         rows.append({"surrogate_s": ts, "surrogate_judge_s": tj, "full_s": tf,
                      "surrogate_robustness": s.robustness, "full_robustness": f.robustness})
+    # The same surrogate runs again, one after the other, as a search runs them:
+    # no PyBullet run in between to evict the caches.
+    for row, c in zip(rows, configs):
+        row["surrogate_back_to_back_s"], _ = _timed(lambda: ch.judge_surrogate(c))
     sur = _median([r["surrogate_s"] for r in rows])
     full = _median([r["full_s"] for r in rows])
+    back_to_back = _median([r["surrogate_back_to_back_s"] for r in rows])
     _, target = TARGETS["surrogate_vs_full"]
     ratio = full / sur
     return {
@@ -251,6 +257,7 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         "target": target,
         "target_met": ratio >= target,
         "surrogate_judge_s": _median([r["surrogate_judge_s"] for r in rows]),
+        "back_to_back": {"surrogate_s": back_to_back, "ratio": full / back_to_back},
         "simulated_s": ch.seconds,
         "configs": len(configs),
         "slice": [c.label for c in ch.slice.components],
@@ -259,8 +266,10 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         "runs": rows,
         "seeds": {"configurations": SVF_SEED},
         "how": "space.sample(random.Random(seed)) of build_system(patched=False); "
-               "surrogate = Checker.judge_surrogate, full = oracle.judge(run_full); "
-               "one warm-up run of each excluded; medians over the configurations",
+               "surrogate = Checker.judge_surrogate, full = oracle.judge(run_full), "
+               "timed in turn on each configuration (ratio), then the surrogate runs "
+               "again one after another (back_to_back); one warm-up run of each "
+               "excluded; medians over the configurations",
     }
 
 
@@ -649,6 +658,9 @@ def summary(report: dict[str, Any]) -> str:
                      f"{_fmt(s['full_s'])} s per run ({s['configs']} configs, "
                      f"{s['simulated_s']:.1f} s simulated): ratio {s['ratio']:.1f} "
                      f"(target >= {s['target']:g}){_mark(s)}")
+        b = s["back_to_back"]
+        lines.append(f"                    surrogate runs back to back {_fmt(b['surrogate_s'])} s: "
+                     f"ratio {b['ratio']:.1f}")
     s = report.get("stl_eval")
     if s:
         lines.append(f"stl_eval            rtamt {_fmt(s['rtamt_s'])} s, numpy "

@@ -106,6 +106,18 @@ mass, built from the full model's own pieces:
   (``flight.patrol_waypoints(waypoint_dist)``, flown in a loop as the mission
   flies them when started airborne), switched when ``flight.waypoint_reached``
   holds for the model's own position and altitude, as in ``mission``.
+* The horizontal loop is slow: its poles in the linear region
+  (``horizontal_poles``) are -1 +/- 0.89j and -0.2 rad/s, the fastest of
+  magnitude 1.34 rad/s. A digital loop behaves like its continuous one when
+  it samples its fastest mode some 20 times per period (the rule of thumb of
+  sampling at 20 times the bandwidth), here every 0.234 s, so the channel
+  steps every ``horizontal_stride()`` = 11 control periods (0.229 s): the
+  law with that period (``flight.horizontal_law``, the same gains and
+  limits) on the state at the start of the step, the acceleration held over
+  it, the point mass discretised exactly for that hold. The vertical channel
+  keeps the control rate, and in level cruise (z at its set point, at rest)
+  it stays exactly there, so a run of the surrogate computes about 270
+  horizontal steps for a minute of patrol instead of 2 900.
 
 No gain is new and none is fitted; the drag compensation is not a formula of
 its own but what the velocity integrators settle to, as in the full
@@ -120,8 +132,12 @@ on the three-dimensional air-relative velocity v_air = p' - w)::
 
     m p'' = -m g e_z - (c_d + canopy * CANOPY_K |v_air|) v_air
 
-integrated at the physics rate (five sub-steps per control step, the
-semi-implicit Euler that PyBullet uses). The horizontal air speed at the cut
+integrated once per control period: with the drag rate
+k = (c_d + canopy CANOPY_K |v_air|) / m frozen at its midpoint value, the
+equation is linear and solved exactly (``_fall``). k is at most about
+4 /s under a full canopy, so it changes little in 1/48 s; compared with the
+five Euler sub-steps PyBullet takes, the descent stays within 0.12 m of the
+full model's (``tests/test_example_flight.py``). The horizontal air speed at the cut
 (cruise speed, wind) adds to the canopy drag until the vehicle drifts with
 the wind, as in the full model. On touching the ground the model stops, as
 the airframe does.
