@@ -226,6 +226,8 @@ def _median(xs):
 
 # -- surrogate_vs_full -----------------------------------------------------------
 def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
+    from pytest_cpsprop.system import Schedule
+
     ch = make_checker(drone(False), PHI, store)
     space = ch.system.space
     rng = random.Random(SVF_SEED)
@@ -245,6 +247,13 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
     # no PyBullet run in between to evict the caches.
     for row, c in zip(rows, configs):
         row["surrogate_back_to_back_s"], _ = _timed(lambda: ch.judge_surrogate(c))
+    # ... and stepped every tick, what skipping ahead saves (judging excluded)
+    schedule = Schedule(ch.slice.components, ch.system.sample_rate)
+    for row, c in zip(rows, configs):
+        complete = space.complete(c)
+        row["surrogate_stepped_s"], _ = _timed(lambda: schedule.run(
+            complete, seconds=ch.seconds, fidelity="surrogate",
+            record=ch.slice.property_signals, skip_ahead=False))
     sur = _median([r["surrogate_s"] for r in rows])
     full = _median([r["full_s"] for r in rows])
     back_to_back = _median([r["surrogate_back_to_back_s"] for r in rows])
@@ -258,6 +267,7 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         "target_met": ratio >= target,
         "surrogate_judge_s": _median([r["surrogate_judge_s"] for r in rows]),
         "back_to_back": {"surrogate_s": back_to_back, "ratio": full / back_to_back},
+        "stepped_s": _median([r["surrogate_stepped_s"] for r in rows]),
         "simulated_s": ch.seconds,
         "configs": len(configs),
         "slice": [c.label for c in ch.slice.components],
@@ -268,7 +278,8 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         "how": "space.sample(random.Random(seed)) of build_system(patched=False); "
                "surrogate = Checker.judge_surrogate, full = oracle.judge(run_full), "
                "timed in turn on each configuration (ratio), then the surrogate runs "
-               "again one after another (back_to_back); one warm-up run of each "
+               "again one after another (back_to_back), and the surrogate's run "
+               "stepped every tick, unjudged (stepped_s); one warm-up run of each "
                "excluded; medians over the configurations",
     }
 
@@ -660,7 +671,7 @@ def summary(report: dict[str, Any]) -> str:
                      f"(target >= {s['target']:g}){_mark(s)}")
         b = s["back_to_back"]
         lines.append(f"                    surrogate runs back to back {_fmt(b['surrogate_s'])} s: "
-                     f"ratio {b['ratio']:.1f}")
+                     f"ratio {b['ratio']:.1f}; stepped every tick {_fmt(s['stepped_s'])} s")
     s = report.get("stl_eval")
     if s:
         lines.append(f"stl_eval            rtamt {_fmt(s['rtamt_s'])} s, numpy "

@@ -60,6 +60,7 @@ def test_quick_benchmark_writes_every_figure(tmp_path):
     assert s["configs"] >= 1 and len(s["runs"]) == s["configs"]
     b = s["back_to_back"]
     assert positive(b["surrogate_s"]) and math.isclose(b["ratio"], s["full_s"] / b["surrogate_s"])
+    assert positive(s["stepped_s"])
 
     s = report["stl_eval"]
     assert positive(s["rtamt_s"]) and positive(s["fast_s"]) and positive(s["ratio"])
