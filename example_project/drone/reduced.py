@@ -136,7 +136,7 @@ integrated once per control period: with the drag rate
 k = (c_d + canopy CANOPY_K |v_air|) / m frozen at its midpoint value, the
 equation is linear and solved exactly (``_fall``). k is at most about
 4 /s under a full canopy, so it changes little in 1/48 s; compared with the
-five Euler sub-steps PyBullet takes, the descent stays within 0.12 m of the
+five Euler sub-steps PyBullet takes, the descent stays within 0.11 m of the
 full model's (``tests/test_example_flight.py``). The horizontal air speed at the cut
 (cruise speed, wind) adds to the canopy drag until the vehicle drifts with
 the wind, as in the full model. On touching the ground the model stops, as
@@ -145,8 +145,8 @@ the airframe does.
 What the reduction leaves out, and so where the surrogate differs from the
 full model: the attitude and motor transients. The tilt lags the command by
 a few hundredths of a second, so in the corners the full model needs a
-little more thrust for a little longer (over a minute it draws 0.3 % more
-charge on a 50 m square in still air, 1.3 % on a 10 m square in 8 m/s wind)
+little more thrust for a little longer (over a minute it draws 0.16 % more
+charge on a 50 m square in still air, 0.67 % on a 10 m square in 8 m/s wind)
 and its path drifts from the point mass's by a metre or two; the altitude
 dips while the tilt settles; and after a cut the full model tumbles and its
 rotors spin down over a few hundredths of a second. ``closed_loop_poles``
