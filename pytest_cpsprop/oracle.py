@@ -86,7 +86,7 @@ class Oracle:
             return Judgement(robustness=rho, signal=None,
                              first_violation_s=0.0 if rho < 0 else None, body=body)
         rho = float(window.min())
-        if rho != rho:  # NaN: the engine's own semantics decide
+        if math.isnan(rho):  # the engine's own semantics decide
             rho = float(self.evaluator.robustness(cols)[0])
         first = None
         if rho < 0:

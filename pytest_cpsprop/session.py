@@ -161,8 +161,8 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
 
 
 _PIPELINE = ("artifacts", "check", "descent", "escalation", "fidelity", "oracle",
-             "reduction", "report", "results", "search", "slicing", "space", "stl",
-             "store", "system")
+             "reduction", "report", "results", "search", "skipping", "slicing", "space",
+             "stl", "store", "system")
 
 
 def _import_the_pipeline() -> None:
