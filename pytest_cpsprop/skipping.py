@@ -277,7 +277,7 @@ def verify(schedule: Any, config: Mapping[str, Any], seconds: float, fidelity: s
 
     if schedule.planner() is None:
         return None
-    skipped = schedule.run(config, seconds=seconds, fidelity=fidelity)
+    skipped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=True)
     stepped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=False)
     first: tuple[int, str] | None = None
     for name, a in skipped.signals.items():

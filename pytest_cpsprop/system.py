@@ -374,7 +374,7 @@ def execution_order(components: Sequence[Component]) -> list[Component]:
 def run(components: Sequence[Component], config: Mapping[str, Any], *,
         seconds: float, sample_rate: float, fidelity: str,
         timeout: float | None = None, record: Sequence[str] | None = None,
-        skip_ahead: bool = True) -> Trace:
+        skip_ahead: bool | None = None) -> Trace:
     """Run ``components`` once: ``Schedule(components, sample_rate).run(...)``."""
     return Schedule(components, sample_rate).run(
         config, seconds=seconds, fidelity=fidelity, timeout=timeout, record=record,
@@ -418,13 +418,17 @@ class Schedule:
 
     def run(self, config: Mapping[str, Any], *, seconds: float, fidelity: str,
             timeout: float | None = None, record: Sequence[str] | None = None,
-            skip_ahead: bool = True) -> Trace:
+            skip_ahead: bool | None = None) -> Trace:
         """Run for ``seconds`` and record the signals written (all, or ``record``).
 
-        With ``skip_ahead`` (the default) a schedule that can skip ahead steps
-        over its quiet stretches at once (``skipping.py``); ``skip_ahead=False``
-        steps every tick, the reference a skipping run must reproduce.
+        With ``skip_ahead`` a schedule that can skip ahead steps over its
+        quiet stretches at once (``skipping.py``); ``skip_ahead=False`` steps
+        every tick, the reference a skipping run must reproduce. By default
+        surrogate runs skip and full runs step: the full model is the arbiter
+        of every verdict, so it runs the plain definition.
         """
+        if skip_ahead is None:
+            skip_ahead = fidelity == SURROGATE
         return _Run(self, config, seconds, fidelity, timeout, record).go(skip_ahead)
 
 

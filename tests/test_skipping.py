@@ -174,6 +174,15 @@ def test_skipping_run_steps_only_where_something_happens():
     assert comps[1].steps < stepped_calls / 5
 
 
+def test_a_full_run_steps_every_tick_even_when_it_could_skip():
+    """The full model is the arbiter: it runs the plain definition."""
+    comps = thermostat_system()
+    Schedule(comps, RATE).run(CONFIGS[0], seconds=30.0, fidelity="full")
+    assert comps[1].steps == 600
+    Schedule(comps, RATE).run(CONFIGS[0], seconds=30.0, fidelity="surrogate")
+    assert comps[1].steps < 600
+
+
 def test_an_event_that_changes_no_signal_keeps_the_forecast():
     """The log's first cold tick and its beeps change nothing the room reads
     (it has no heater here): the room's one forecast is carried to the end."""
@@ -393,3 +402,81 @@ def test_a_wrong_quiet_makes_the_stl_test_an_error(pytester):
         "*test_room.py::test_room_stays_above_freezing * error *"])
     stored = list((pytester.path / ".cpsprop" / "store").glob("*.yaml"))
     assert stored and "crash" in stored[0].read_text()
+
+
+def test_nightly_conformance_checks_the_skipping_surrogate_on_each_configuration(pytester):
+    """Under --cps-full every conformance configuration is also run stepped.
+    The stand-in, which only surrogate runs use, counts the runs in which it
+    was never asked to forecast: the stepped ones."""
+    pytester.makepyfile(roomsys=textwrap.dedent('''
+        import numpy as np
+        from pytest_cpsprop import Component, Float, Space, System
+        from pytest_cpsprop.skipping import Forecast
+
+        RUNS = []   # one entry per run of the stand-in: how often it forecast
+
+        class Room(Component):
+            name = "room"; reads = ("heater",); writes = ("temp",); params = ("temp0",)
+            rate = 20.0; feedthrough = False
+            def reset(self, config):
+                self.temp = float(config["temp0"]); return {"temp": self.temp}
+            def step(self, t, bus):
+                self.temp += (10.0 - self.temp) * 0.01 + 0.3 * bus["heater"]
+                return {"temp": self.temp}
+
+        class ReducedRoom(Room):
+            name = "reduced_room"
+            def reset(self, config):
+                RUNS.append(0); return super().reset(config)
+            def forecast(self, t, inputs):
+                RUNS[-1] += 1
+                temps, temp = [], self.temp
+                for h in inputs["heater"].tolist():
+                    temp += (10.0 - temp) * 0.01 + 0.3 * h; temps.append(temp)
+                def commit(m):
+                    self.temp = temps[m - 1]
+                return Forecast({"temp": np.array(temps)}, commit)
+
+        class Thermostat(Component):
+            name = "thermostat"; reads = ("temp",); writes = ("heater",); params = ("low",)
+            rate = 20.0
+            def reset(self, config):
+                self.low = float(config["low"]); self.on = False; return {"heater": 0.0}
+            def step(self, t, bus):
+                if bus["temp"] > self.low + 2.0 if self.on else bus["temp"] < self.low:
+                    self.on = not self.on; return {"heater": float(self.on)}
+                return None
+            def quiet(self, t, inputs):
+                temp = inputs["temp"]
+                acts = temp > self.low + 2.0 if self.on else temp < self.low
+                hits = np.flatnonzero(acts)
+                return int(hits[0]) if len(hits) else len(t)
+
+        def room_system():
+            space = Space([Float("temp0", 18.0, 22.0, default=20.0),
+                           Float("low", 14.0, 16.0, default=15.0)])
+            return System([Room(), Thermostat()], space=space, duration=30.0, name="room",
+                          stand_ins={"room": ReducedRoom()})
+    '''))
+    pytester.makeconftest(textwrap.dedent('''
+        import pytest
+        import roomsys
+
+        @pytest.fixture
+        def room():
+            return roomsys.room_system()
+    '''))
+    pytester.makepyfile(test_room=textwrap.dedent('''
+        import pytest
+        import roomsys
+
+        @pytest.mark.stl("always(temp > 0)", system="room", max_examples=3, conformance=6)
+        def test_room_stays_above_freezing(cps_result):
+            stepped = [forecasts for forecasts in roomsys.RUNS if forecasts == 0]
+            assert len(stepped) == 1 + 6   # the lowest-robustness one, then each sampled
+            assert len(roomsys.RUNS) > len(stepped)   # the rest skipped ahead
+            assert cps_result.agreement["agree"] == 6
+    '''))
+    pytester.syspathinsert()
+    result = pytester.runpytest("-p", "no:cacheprovider", "--cps-full")
+    result.assert_outcomes(passed=1)
