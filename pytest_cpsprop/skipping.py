@@ -29,6 +29,9 @@ their ``step``; ``run(..., skip_ahead=False)`` is the reference).
 
 Only single-rate runs sampled every tick skip ahead, and only when every
 component offers one of the two methods; anything else is stepped as before.
+Only surrogate runs skip by default: the full model, the arbiter of every
+verdict, steps every tick. ``verify`` runs a configuration both ways; the
+plugin calls it on the configuration that decides each test's verdict.
 """
 
 from __future__ import annotations

@@ -369,7 +369,9 @@ class VerticalFlight(Component):
                 self._horizontal_step(az)
             fx, fy, fz, thrust = force(self.xy[4], self.xy[5], az)
             if thrust == K.MIN_THRUST or thrust == K.MAX_TOTAL_THRUST:
-                # possibly clipped: the rotors give T_c along the commanded direction
+                # possibly clipped: the rotors give T_c along the commanded
+                # direction; the horizontal force is the one held since the
+                # channel's last step, so only the vertical part is rescaled
                 fz *= thrust / math.sqrt(fx * fx + fy * fy + fz * fz)
             a01, a11, b0, b1 = self._plant
             u = fz - _WEIGHT
