@@ -17,7 +17,8 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Component": "system", "System": "system", "Trace": "system",
+    "Component": "system", "System": "system", "Trace": "system", "Schedule": "system",
+    "Forecast": "skipping",
     "Space": "space", "Float": "space", "Int": "space", "Choice": "space",
     "Order": "space",
     "Slice": "slicing",
