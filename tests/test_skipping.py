@@ -340,51 +340,84 @@ def test_oracle_verdict_from_the_body_equals_the_whole_property():
             assert judged.robustness == whole, (text, n)
 
 
+#: the room and thermostat again, as a module of a pytester project: the
+#: stand-in counts how often each of its runs was asked to forecast (never, in
+#: a run stepped every tick), and ``Deaf`` lies about being quiet
+ROOMSYS = textwrap.dedent('''
+    import numpy as np
+    from pytest_cpsprop import Component, Float, Forecast, Space, System
+
+    RUNS = []   # one entry per run of the stand-in: how often it forecast
+
+    class Room(Component):
+        name = "room"; reads = ("heater",); writes = ("temp",); params = ("temp0",)
+        rate = 20.0; feedthrough = False
+        def reset(self, config):
+            self.temp = float(config["temp0"]); return {"temp": self.temp}
+        @staticmethod
+        def _next(temp, heater):
+            return temp + (10.0 - temp) * 0.01 + 0.3 * heater
+        def step(self, t, bus):
+            self.temp = self._next(self.temp, bus["heater"]); return {"temp": self.temp}
+
+    class ReducedRoom(Room):
+        name = "reduced_room"
+        def reset(self, config):
+            RUNS.append(0); return super().reset(config)
+        def forecast(self, t, inputs):
+            RUNS[-1] += 1
+            temps, temp = [], self.temp
+            for h in inputs["heater"].tolist():
+                temp = self._next(temp, h); temps.append(temp)
+            def commit(m):
+                self.temp = temps[m - 1]
+            return Forecast({"temp": np.array(temps)}, commit)
+
+    class Thermostat(Component):
+        name = "thermostat"; reads = ("temp",); writes = ("heater",); params = ("low",)
+        rate = 20.0
+        def reset(self, config):
+            self.low = float(config["low"]); self.on = False; return {"heater": 0.0}
+        def step(self, t, bus):
+            if bus["temp"] > self.low + 2.0 if self.on else bus["temp"] < self.low:
+                self.on = not self.on; return {"heater": float(self.on)}
+            return None
+        def quiet(self, t, inputs):
+            temp = inputs["temp"]
+            acts = temp > self.low + 2.0 if self.on else temp < self.low
+            hits = np.flatnonzero(acts)
+            return int(hits[0]) if len(hits) else len(t)
+
+    class Deaf(Thermostat):
+        def quiet(self, t, inputs):
+            return len(t)   # the lie: it does switch on when the room is cold
+
+    def room_system(thermostat):
+        space = Space([Float("temp0", 18.0, 22.0, default=20.0),
+                       Float("low", 14.0, 16.0, default=15.0)])
+        return System([Room(), thermostat], space=space, duration=30.0, name="room",
+                      stand_ins={"room": ReducedRoom()})
+''')
+
+
+def room_project(pytester, thermostat):
+    pytester.makepyfile(roomsys=ROOMSYS)
+    pytester.makeconftest(textwrap.dedent(f'''
+        import pytest
+        import roomsys
+
+        @pytest.fixture
+        def room():
+            return roomsys.room_system(roomsys.{thermostat}())
+    '''))
+    pytester.syspathinsert()
+
+
 def test_a_wrong_quiet_makes_the_stl_test_an_error(pytester):
     """In a session: a component that lies about being quiet never turns into
     a pass; the test errors with the place the runs part, and the
     configuration is kept in the store."""
-    pytester.makeconftest(textwrap.dedent('''
-        import numpy as np
-        import pytest
-        from pytest_cpsprop import Component, Float, Space, System
-        from pytest_cpsprop.skipping import Forecast
-
-        class Room(Component):
-            name = "room"; reads = ("heater",); writes = ("temp",); params = ("temp0",)
-            rate = 20.0; feedthrough = False
-            def reset(self, config):
-                self.temp = float(config["temp0"]); return {"temp": self.temp}
-            def _next(self, temp, heater):
-                return temp + (10.0 - temp) * 0.01 + 0.3 * heater
-            def step(self, t, bus):
-                self.temp = self._next(self.temp, bus["heater"]); return {"temp": self.temp}
-            def forecast(self, t, inputs):
-                temps, temp = [], self.temp
-                for h in inputs["heater"].tolist():
-                    temp = self._next(temp, h); temps.append(temp)
-                def commit(m):
-                    self.temp = temps[m - 1]
-                return Forecast({"temp": np.array(temps)}, commit)
-
-        class Deaf(Component):
-            name = "thermostat"; reads = ("temp",); writes = ("heater",); params = ("low",)
-            rate = 20.0
-            def reset(self, config):
-                self.low = float(config["low"]); self.on = False; return {"heater": 0.0}
-            def step(self, t, bus):
-                if not self.on and bus["temp"] < self.low:
-                    self.on = True; return {"heater": 1.0}
-                return None
-            def quiet(self, t, inputs):
-                return len(t)   # the lie: it does switch on when the room is cold
-
-        @pytest.fixture
-        def room():
-            space = Space([Float("temp0", 18.0, 22.0, default=20.0),
-                           Float("low", 14.0, 16.0, default=15.0)])
-            return System([Room(), Deaf()], space=space, duration=30.0, name="room")
-    '''))
+    room_project(pytester, "Deaf")
     pytester.makepyfile(test_room=textwrap.dedent('''
         import pytest
 
@@ -405,67 +438,10 @@ def test_a_wrong_quiet_makes_the_stl_test_an_error(pytester):
 
 
 def test_nightly_conformance_checks_the_skipping_surrogate_on_each_configuration(pytester):
-    """Under --cps-full every conformance configuration is also run stepped.
-    The stand-in, which only surrogate runs use, counts the runs in which it
-    was never asked to forecast: the stepped ones."""
-    pytester.makepyfile(roomsys=textwrap.dedent('''
-        import numpy as np
-        from pytest_cpsprop import Component, Float, Space, System
-        from pytest_cpsprop.skipping import Forecast
-
-        RUNS = []   # one entry per run of the stand-in: how often it forecast
-
-        class Room(Component):
-            name = "room"; reads = ("heater",); writes = ("temp",); params = ("temp0",)
-            rate = 20.0; feedthrough = False
-            def reset(self, config):
-                self.temp = float(config["temp0"]); return {"temp": self.temp}
-            def step(self, t, bus):
-                self.temp += (10.0 - self.temp) * 0.01 + 0.3 * bus["heater"]
-                return {"temp": self.temp}
-
-        class ReducedRoom(Room):
-            name = "reduced_room"
-            def reset(self, config):
-                RUNS.append(0); return super().reset(config)
-            def forecast(self, t, inputs):
-                RUNS[-1] += 1
-                temps, temp = [], self.temp
-                for h in inputs["heater"].tolist():
-                    temp += (10.0 - temp) * 0.01 + 0.3 * h; temps.append(temp)
-                def commit(m):
-                    self.temp = temps[m - 1]
-                return Forecast({"temp": np.array(temps)}, commit)
-
-        class Thermostat(Component):
-            name = "thermostat"; reads = ("temp",); writes = ("heater",); params = ("low",)
-            rate = 20.0
-            def reset(self, config):
-                self.low = float(config["low"]); self.on = False; return {"heater": 0.0}
-            def step(self, t, bus):
-                if bus["temp"] > self.low + 2.0 if self.on else bus["temp"] < self.low:
-                    self.on = not self.on; return {"heater": float(self.on)}
-                return None
-            def quiet(self, t, inputs):
-                temp = inputs["temp"]
-                acts = temp > self.low + 2.0 if self.on else temp < self.low
-                hits = np.flatnonzero(acts)
-                return int(hits[0]) if len(hits) else len(t)
-
-        def room_system():
-            space = Space([Float("temp0", 18.0, 22.0, default=20.0),
-                           Float("low", 14.0, 16.0, default=15.0)])
-            return System([Room(), Thermostat()], space=space, duration=30.0, name="room",
-                          stand_ins={"room": ReducedRoom()})
-    '''))
-    pytester.makeconftest(textwrap.dedent('''
-        import pytest
-        import roomsys
-
-        @pytest.fixture
-        def room():
-            return roomsys.room_system()
-    '''))
+    """Under --cps-full every conformance configuration is also run stepped:
+    the stand-in, which only surrogate runs use, counts the runs in which it
+    was never asked to forecast."""
+    room_project(pytester, "Thermostat")
     pytester.makepyfile(test_room=textwrap.dedent('''
         import pytest
         import roomsys
@@ -477,6 +453,5 @@ def test_nightly_conformance_checks_the_skipping_surrogate_on_each_configuration
             assert len(roomsys.RUNS) > len(stepped)   # the rest skipped ahead
             assert cps_result.agreement["agree"] == 6
     '''))
-    pytester.syspathinsert()
     result = pytester.runpytest("-p", "no:cacheprovider", "--cps-full")
     result.assert_outcomes(passed=1)
