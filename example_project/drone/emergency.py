@@ -86,13 +86,17 @@ class EmergencyController(Component):
         n = len(t)
         if self.released:
             return n
-        altitude = inputs["altitude"]
-        acts = ~(inputs["battery"] > self.critical)
-        acts &= altitude > K.AIRBORNE_ALT
-        acts &= np.isin(inputs["mode"], K.POWERED_FLIGHT_MODES)
+        # the rest of the tests only where the battery is critical: on most
+        # stretches it never is
+        critical = np.flatnonzero(~(inputs["battery"] > self.critical))
+        if not len(critical):
+            return n
+        altitude = inputs["altitude"][critical]
+        acts = altitude > K.AIRBORNE_ALT
+        acts &= np.isin(inputs["mode"][critical], K.POWERED_FLIGHT_MODES)
         if not self.patched and self.blocked_at is not None:
             acts &= (self.band[0] <= altitude) & (altitude <= self.band[1])
-        hits = np.flatnonzero(acts)
+        hits = critical[acts]
         return int(hits[0]) if len(hits) else n
 
     def _release(self, t: float) -> Mapping[str, float]:
