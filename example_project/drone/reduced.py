@@ -350,7 +350,9 @@ class VerticalFlight(Component):
         self.waypoints = patrol_waypoints(config["waypoint_dist"])
         self.wind = wind_vector(float(config["wind_speed"]), float(config["wind_dir"]))
         # the wind enters each horizontal axis as a constant force c_d w
-        self._wind_force = (K.BODY_DRAG * self.wind[0], K.BODY_DRAG * self.wind[1])
+        wind_force = (K.BODY_DRAG * self.wind[0], K.BODY_DRAG * self.wind[1])
+        self._patrol = (self.waypoints, self.cruise_alt, self._dt_xy, self._plant_xy,
+                        wind_force)
         self.landed = False
         self.law.reset()
         out = self._out
@@ -386,27 +388,8 @@ class VerticalFlight(Component):
         return out
 
     def _horizontal_step(self, az: float) -> float:
-        """One step of the horizontal channel: waypoint, law, point mass.
-
-        The command is computed on the state at the start of the step and
-        held over it (zero-order hold, as the plant is discretised); the
-        state moves to the end of the step at once. Returns the thrust of
-        the new command at vertical acceleration ``az``.
-        """
-        x, y, vx, vy, _, _, ix, iy, index = self.xy
-        waypoints = self.waypoints
-        target = waypoints[index]
-        if waypoint_reached(x, y, self.z, target, self.cruise_alt):
-            index = (index + 1) % len(waypoints)
-            target = waypoints[index]
-        ax, ay, ix, iy = horizontal_law(self._dt_xy, target[0], target[1], x, y, vx, vy,
-                                        ix, iy)
-        fx, fy, _, thrust = force(ax, ay, az)
-        a01, a11, b0, b1 = self._plant_xy
-        wfx, wfy = self._wind_force
-        ux, uy = fx + wfx, fy + wfy
-        self.xy = (x + a01 * vx + b0 * ux, y + a01 * vy + b0 * uy,
-                   a11 * vx + b1 * ux, a11 * vy + b1 * uy, ax, ay, ix, iy, index)
+        """One step of the horizontal channel (``patrol_step``); its thrust."""
+        self.xy, thrust = patrol_step(self.xy, self.z, az, self._patrol)
         return thrust
 
     @property
@@ -452,16 +435,16 @@ class VerticalFlight(Component):
         0.0, so z and v stay bit for bit; a clipped thrust would move them,
         and is left to ``step``.
         """
-        start = self.xy
+        xy, z, patrol = self.xy, self.z, self._patrol
         first = (self.stride - self.phase) % self.stride    # periods on the held command
         steps = 0 if n <= first else 1 + (n - 1 - first) // self.stride
-        thrusts = [force(start[4], start[5], 0.0)[3]] if first else []
+        thrusts = [force(xy[4], xy[5], 0.0)[3]] if first else []
         states = []
-        horizontal_step, append, keep = self._horizontal_step, thrusts.append, states.append
+        append, keep = thrusts.append, states.append
         for _ in range(steps):
-            append(horizontal_step(0.0))
-            keep(self.xy)
-        self.xy = start
+            xy, thrust = patrol_step(xy, z, 0.0, patrol)
+            append(thrust)
+            keep(xy)
         if K.MIN_THRUST in thrusts or K.MAX_TOTAL_THRUST in thrusts:
             return None
         counts = [first] * bool(first) + [self.stride] * steps
@@ -499,6 +482,30 @@ class VerticalFlight(Component):
             self._set_fall(states[min(m, len(states)) - 1])
 
         return Forecast(outputs, commit)
+
+
+def patrol_step(xy: tuple, z: float, az: float, patrol: tuple) -> tuple[tuple, float]:
+    """One step of the horizontal channel: waypoint, law, point mass.
+
+    ``xy`` is the channel's state (x, y, vx, vy, ax, ay, the law's integrals
+    ix, iy, the waypoint index), ``patrol`` its constants (waypoints,
+    cruise altitude, period, plant coefficients, wind force). The command is
+    computed on the state at the start of the step and held over it
+    (zero-order hold, as the plant is discretised); the state moves to the end
+    of the step at once. Returns the new state and the thrust of the new
+    command at vertical acceleration ``az``.
+    """
+    x, y, vx, vy, _, _, ix, iy, index = xy
+    waypoints, cruise_alt, dt, (a01, a11, b0, b1), (wfx, wfy) = patrol
+    target = waypoints[index]
+    if waypoint_reached(x, y, z, target, cruise_alt):
+        index = (index + 1) % len(waypoints)
+        target = waypoints[index]
+    ax, ay, ix, iy = horizontal_law(dt, target[0], target[1], x, y, vx, vy, ix, iy)
+    fx, fy, _, thrust = force(ax, ay, az)
+    ux, uy = fx + wfx, fy + wfy
+    return ((x + a01 * vx + b0 * ux, y + a01 * vy + b0 * uy,
+             a11 * vx + b1 * ux, a11 * vy + b1 * uy, ax, ay, ix, iy, index), thrust)
 
 
 def _nothing(m: int) -> None:
