@@ -165,14 +165,13 @@ class Planner:
         inputs it reads are those the forecast assumed."""
         update = bus.update
         for c, step in due:
+            self.current = c
             live = self.live.get(c)
             if live is not None:
                 if live.expects(bus):
                     update(live.next())
                     continue
-                self.current = c
                 self._drop(c)
-            self.current = c
             out = step(t, bus)
             if out:
                 update(out)
@@ -278,7 +277,7 @@ def verify(schedule: Any, config: Mapping[str, Any], seconds: float, fidelity: s
     """
     import numpy as np
 
-    if schedule.planner() is None:
+    if schedule.planner is None:
         return None
     skipped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=True)
     stepped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=False)

@@ -13,6 +13,7 @@ when a trace is built, so describing a System in a conftest stays cheap.
 
 from __future__ import annotations
 
+import functools
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -403,18 +404,15 @@ class Schedule:
                       for tick in range(self.period)]
         self.written = sorted({s for c in self.ordered for s in c.writes})
         self.unwritten = sorted({s for c in self.ordered for s in c.reads} - set(self.written))
-        self._planner: Any = None
 
+    @functools.cached_property
     def planner(self) -> Any:
         """The skipping plan (``skipping.Planner``), or None when this schedule
         cannot skip ahead: several rates, a sample less often than every tick,
         or a component that offers neither ``forecast`` nor ``quiet``."""
-        if self._planner is None:
-            from .skipping import Planner
+        from .skipping import Planner
 
-            single = self.period == 1
-            self._planner = (single and Planner.for_run(self.ordered, self.base)) or False
-        return self._planner or None
+        return Planner.for_run(self.ordered, self.base) if self.period == 1 else None
 
     def run(self, config: Mapping[str, Any], *, seconds: float, fidelity: str,
             timeout: float | None = None, record: Sequence[str] | None = None,
@@ -463,13 +461,11 @@ class _Run:
         s = self.s
         try:
             first = self._checked_start()
-            planner = s.planner() if skip_ahead and first < self.n_ticks else None
+            planner = s.planner if skip_ahead and first < self.n_ticks else None
             if planner is not None:
                 self._skipping(planner, first)
-            elif s.period == 1:
-                self._single_rate(first)
             else:
-                self._multi_rate(first)
+                self._stepped(first)
         finally:
             for c in s.ordered:
                 try:
@@ -501,35 +497,18 @@ class _Run:
         self._check_clock(t)
         return first
 
-    def _single_rate(self, first: int) -> None:
-        """Every component steps, and the bus is sampled, on each tick."""
-        base, bus, due, sample = self.s.base, self.bus, self.s.table[0], self.sample
-        update, append = bus.update, self.rows.append
-        current: Component | None = None
-        t = first / base
-        try:
-            for start in range(first, self.n_ticks, self._chunk()):
-                for tick in range(start, min(start + self._chunk(), self.n_ticks)):
-                    t = tick / base
-                    for current, step in due:  # noqa: B007
-                        out = step(t, bus)
-                        if out:
-                            update(out)
-                    append(sample(bus))
-                self._check_clock(t)
-        except Exception as exc:
-            self._fault(exc, current, t)
-
-    def _multi_rate(self, first: int) -> None:
+    def _stepped(self, first: int) -> None:
+        """Every tick: the components due at its phase step, in execution order,
+        and the bus is sampled after the ticks the sampling stride asks for."""
         s, bus, sample = self.s, self.bus, self.sample
-        base, period, table = s.base, s.period, s.table
+        base, period, table, chunk = s.base, s.period, s.table, self._chunk()
         update, append = bus.update, self.rows.append
         recorded = [(tick + 1) % s.record_stride == 0 for tick in range(period)]
         current: Component | None = None
         t = first / base
         try:
-            for start in range(first, self.n_ticks, self._chunk()):
-                for tick in range(start, min(start + self._chunk(), self.n_ticks)):
+            for start in range(first, self.n_ticks, chunk):
+                for tick in range(start, min(start + chunk, self.n_ticks)):
                     t = tick / base
                     phase = tick % period
                     for current, step in table[phase]:  # noqa: B007

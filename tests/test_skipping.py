@@ -161,7 +161,7 @@ def test_skipping_run_is_the_stepped_run(config):
 def test_skipping_run_steps_only_where_something_happens():
     comps = thermostat_system()
     schedule = Schedule(comps, RATE)
-    assert schedule.planner() is not None
+    assert schedule.planner is not None
     schedule.run(CONFIGS[0], seconds=30.0, fidelity="surrogate", skip_ahead=False)
     stepped_calls = comps[1].steps
     trace = schedule.run(CONFIGS[0], seconds=30.0, fidelity="surrogate")
@@ -207,8 +207,8 @@ def test_surrogate_of_the_example_skips_exactly():
             "eventually[0:2](deployed > 0.5))")
     system = build_system()
     schedule = Schedule(system.slice(spec).components, system.sample_rate)
-    assert schedule.planner() is not None
-    assert Schedule(system.components, system.sample_rate).planner() is None  # PyBullet
+    assert schedule.planner is not None
+    assert Schedule(system.components, system.sample_rate).planner is None  # PyBullet
     rng = random.Random(7)
     released = 0
     for _ in range(40):
@@ -226,12 +226,12 @@ def test_schedules_that_cannot_skip_are_stepped():
     class Plain(Thermostat):
         quiet = Component.quiet   # offers neither method
 
-    assert Schedule([Room(), Plain(), Log()], RATE).planner() is None
+    assert Schedule([Room(), Plain(), Log()], RATE).planner is None
 
     class Slow(Log):
         rate = RATE / 2
 
-    assert Schedule([Room(), Thermostat(), Slow()], RATE).planner() is None
+    assert Schedule([Room(), Thermostat(), Slow()], RATE).planner is None
     skipped, stepped = both([Room(), Thermostat(), Slow()], CONFIGS[0])
     assert np.array_equal(skipped.signals["temp"], stepped.signals["temp"])
 

@@ -19,6 +19,9 @@ from pytest_cpsprop.system import Component
 
 from . import constants as K
 
+#: slack on the release time, for step times that are sums of floats
+_TIME_TOL = 1e-9
+
 
 class ParachuteRelease(Component):
     """Delayed, latched release and a linear canopy opening."""
@@ -68,6 +71,3 @@ class ParachuteRelease(Component):
         hits = np.flatnonzero(acts)
         return int(hits[0]) if len(hits) else n
 
-
-#: slack on the release time, for step times that are sums of floats
-_TIME_TOL = 1e-9

@@ -368,7 +368,7 @@ class VerticalFlight(Component):
         if bus["motor_cut"] < 0.5:
             az = self.law.vertical(bus["sp_z"], self.z, self.v, False)
             if self.phase == 0:
-                self._horizontal_step(az)
+                self.xy, _ = patrol_step(self.xy, self.z, az, self._patrol)
             fx, fy, fz, thrust = force(self.xy[4], self.xy[5], az)
             if thrust == K.MIN_THRUST or thrust == K.MAX_TOTAL_THRUST:
                 # possibly clipped: the rotors give T_c along the commanded
@@ -386,11 +386,6 @@ class VerticalFlight(Component):
             self._set_fall(_fall(self._fall_state(), bus["canopy"], self.wind))
         out["altitude"], out["climb_rate"], out["thrust"] = self.z, self.v, thrust
         return out
-
-    def _horizontal_step(self, az: float) -> float:
-        """One step of the horizontal channel (``patrol_step``); its thrust."""
-        self.xy, thrust = patrol_step(self.xy, self.z, az, self._patrol)
-        return thrust
 
     @property
     def x(self) -> float:
