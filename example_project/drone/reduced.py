@@ -116,8 +116,8 @@ mass, built from the full model's own pieces:
   limits) on the state at the start of the step, the acceleration held over
   it, the point mass discretised exactly for that hold. The vertical channel
   keeps the control rate, and in level cruise (z at its set point, at rest)
-  it stays exactly there, so a run of the surrogate computes about 270
-  horizontal steps for a minute of patrol instead of 2 900.
+  it stays exactly there, so a run of the surrogate computes 271
+  horizontal steps for its 2 977 control periods.
 
 No gain is new and none is fitted; the drag compensation is not a formula of
 its own but what the velocity integrators settle to, as in the full
@@ -134,10 +134,11 @@ on the three-dimensional air-relative velocity v_air = p' - w)::
 
 integrated once per control period: with the drag rate
 k = (c_d + canopy CANOPY_K |v_air|) / m frozen at its midpoint value, the
-equation is linear and solved exactly (``_fall``). k is at most about
-4 /s under a full canopy, so it changes little in 1/48 s; compared with the
-five Euler sub-steps PyBullet takes, the descent stays within 0.11 m of the
-full model's (``tests/test_example_flight.py``). The horizontal air speed at the cut
+equation is linear and solved exactly (``_fall``). Under a full canopy at
+its terminal velocity k is 2.1 /s ((BODY_DRAG + CANOPY_K TERMINAL_VELOCITY)
+/ MASS), so it changes little in 1/48 s; compared with the five Euler
+sub-steps PyBullet takes, the descent stays within 0.11 m of the full
+model's (``pytest tests/test_example_flight.py -k tracks -s``). The horizontal air speed at the cut
 (cruise speed, wind) adds to the canopy drag until the vehicle drifts with
 the wind, as in the full model. On touching the ground the model stops, as
 the airframe does.
@@ -145,8 +146,9 @@ the airframe does.
 What the reduction leaves out, and so where the surrogate differs from the
 full model: the attitude and motor transients. The tilt lags the command by
 a few hundredths of a second, so in the corners the full model needs a
-little more thrust for a little longer (over a minute it draws 0.16 % more
-charge on a 50 m square in still air, 0.67 % on a 10 m square in 8 m/s wind)
+little more thrust for a little longer (over a minute its charge ends
+0.00007 lower on a 50 m square in still air, 0.00039 on a 10 m square in
+8 m/s wind: ``pytest tests/test_example_flight.py -k tracks -s``)
 and its path drifts from the point mass's by a metre or two; the altitude
 dips while the tilt settles; and after a cut the full model tumbles and its
 rotors spin down over a few hundredths of a second. ``closed_loop_poles``
