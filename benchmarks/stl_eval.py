@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pytest_cpsprop import stl  # noqa: E402
+from pytest_cpsprop import stl
 
 PERIOD = 0.01  # 100 Hz: eventually[0:2] spans 201 samples
 

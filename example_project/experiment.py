@@ -29,8 +29,8 @@ sys.path.insert(0, str(HERE))
 PAPER = {"flawed": (200, 80), "patched": (200, 0)}
 PHI = ("always((battery < battery_critical and altitude > 1.0) "
        "implies eventually[0:2](deployed > 0.5))")
-PAPER_CONFIG = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
-                    battery_critical=0.10, battery_low=0.15, battery0=0.102)
+PAPER_CONFIG = {"cruise_alt": 20.0, "min_deploy_alt": 60.0, "max_deploy_alt": 80.0,
+                "battery_critical": 0.10, "battery_low": 0.15, "battery0": 0.102}
 
 
 def campaign(runs: int, out: Path) -> dict:

@@ -38,7 +38,6 @@ import sys
 from pathlib import Path
 
 from drone.model import build_system
-
 from pytest_cpsprop.fidelity import fidelity
 
 #: the parachute property of tests/test_parachute.py
@@ -49,21 +48,21 @@ SIGNALS = ("altitude", "battery", "deployed", "climb_rate")
 
 SCENARIOS = {
     "cruise": ("healthy cruise: 50 m square at 40 m, battery 16 % (critical 5 %)",
-               dict(cruise_alt=40.0, waypoint_dist=50.0, battery0=0.16,
-                    battery_critical=0.05)),
+               {"cruise_alt": 40.0, "waypoint_dist": 50.0, "battery0": 0.16,
+                "battery_critical": 0.05}),
     "descent": ("parachute descent from 30 m, critical from the first step, patched",
-                dict(cruise_alt=30.0, waypoint_dist=50.0, battery0=0.07,
-                     battery_critical=0.07, patched=True)),
+                {"cruise_alt": 30.0, "waypoint_dist": 50.0, "battery0": 0.07,
+                 "battery_critical": 0.07, "patched": True}),
     "late_descent": ("parachute descent from 30 m after about 30 s of patrol, patched",
-                     dict(cruise_alt=30.0, waypoint_dist=50.0, battery0=0.09,
-                          battery_critical=0.07, patched=True)),
+                     {"cruise_alt": 30.0, "waypoint_dist": 50.0, "battery0": 0.09,
+                      "battery_critical": 0.07, "patched": True}),
 }
 
 
 def disagreement(report) -> tuple[int, float]:
     """Samples (and seconds) on which a 0/1 signal differs: sum of squared errors."""
     s = report["deployed"]
-    n = int(round(s.rms_error ** 2 * s.samples))
+    n = round(s.rms_error ** 2 * s.samples)
     return n, n * report.period
 
 
@@ -86,7 +85,8 @@ def as_json(name: str, title: str, overrides: dict, report) -> dict:
                              "reference_max": s.reference_max,
                              "samples": s.samples}
                     for s in report},
-        "deployed_disagreement": dict(zip(("samples", "seconds"), disagreement(report))),
+        "deployed_disagreement": dict(zip(("samples", "seconds"), disagreement(report),
+                                          strict=True)),
         "notes": list(report.notes),
     }
 

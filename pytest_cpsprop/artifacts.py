@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import csv
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from .store import file_name
 
@@ -54,7 +55,9 @@ def write_trace(path: Path, trace: Any, robustness: Any = None,
         writer.writerow(list(columns))
         for i in range(n):
             writer.writerow([f"{float(c[i]):.9g}" for c in columns.values()])
-    np.savez_compressed(npz_path, **{k: np.asarray(v[:n]) for k, v in columns.items()})
+    # Any: savez_compressed's **kwds would also match its allow_pickle: bool
+    arrays: dict[str, Any] = {k: np.asarray(v[:n]) for k, v in columns.items()}
+    np.savez_compressed(npz_path, **arrays)
     return [str(csv_path), str(npz_path)]
 
 
@@ -81,12 +84,12 @@ def plot_counterexample(path: Path, prop_text: str, signals: Sequence[str],
     import matplotlib.pyplot as plt
 
     runs = [r for r in runs if r[1] is not None]
-    written = []
+    written: list[str] = []
     fig, axes = plt.subplots(len(signals) + 1, 1, sharex=True,
                              figsize=(9, 2.0 * (len(signals) + 1)))
     for label, trace, rho, first in runs:
         t = trace.times
-        for ax, name in zip(axes, signals):
+        for ax, name in zip(axes, signals, strict=False):   # the last axes: robustness
             ax.plot(t, trace.signals[name], label=label)
             ax.set_ylabel(name)
         if rho is not None:

@@ -20,7 +20,8 @@ change under which the configuration still violates.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 Judge = Callable[[Mapping[str, Any]], Any]  # config -> Judgement (counts a budget)
 
@@ -129,12 +130,12 @@ def _moved(space: Any, x: Mapping[str, Any], delta: Mapping[str, float]) -> dict
     for n, d in delta.items():
         p = space[n]
         value = x[n] + d * (p.high - p.low)
-        moved[n] = int(round(value)) if isinstance(p, Int) else float(value)
+        moved[n] = round(value) if isinstance(p, Int) else float(value)
     return space.repair(moved)
 
 
 def simplify(space: Any, free: Sequence[str], config: Mapping[str, Any], judgement: Any,
-             judge: Judge, budget: Budget):
+             judge: Judge, budget: Budget) -> tuple[dict[str, Any], Any]:
     """Make a violating configuration simpler while it still violates."""
     from .space import Choice, Int
 
@@ -163,6 +164,6 @@ def _round(value: float, digits: int, integer: bool) -> float:
     """``value`` with ``digits`` significant digits."""
     if value == 0 or not math.isfinite(value):
         return value
-    scale = digits - 1 - int(math.floor(math.log10(abs(value))))
+    scale = digits - 1 - math.floor(math.log10(abs(value)))
     out = round(value, scale)
     return int(out) if integer else float(out)

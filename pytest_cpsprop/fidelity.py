@@ -12,7 +12,8 @@ numpy is imported when the function runs, not when this module is imported.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from .reduction import FidelityReport
@@ -21,9 +22,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["fidelity"]
 
 
-def fidelity(system: "System", config: Mapping[str, Any], spec: Any,
+def fidelity(system: System, config: Mapping[str, Any], spec: Any,
              signals: Sequence[str] | None = None, seconds: float | None = None, *,
-             timeout: float | None = None) -> "FidelityReport":
+             timeout: float | None = None) -> FidelityReport:
     """Compare the surrogate of ``spec`` with the full model of ``system`` on ``config``.
 
     ``config`` is completed with the space's defaults and checked against the
@@ -64,6 +65,7 @@ def fidelity(system: "System", config: Mapping[str, Any], spec: Any,
     if seconds is None:
         seconds = system.run_length(spec)
     complete = system.space.complete(config)
+    assert system.sample_rate is not None   # System.__post_init__ fills it in
     rate = float(system.sample_rate)
     full = run(system.components, complete, seconds=seconds, sample_rate=rate,
                fidelity=FULL, timeout=timeout)

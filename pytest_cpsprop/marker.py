@@ -8,6 +8,7 @@ names the argument.
 
 from __future__ import annotations
 
+import builtins
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -34,7 +35,8 @@ class StlSpec:
     escalate: bool = True
     name: str | None = None
 
-    @property
+    # builtins.property: in this class body the field above names `property`
+    @builtins.property
     def label(self) -> str:
         return self.name or self.property
 

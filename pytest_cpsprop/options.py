@@ -4,13 +4,17 @@ Every option ``--cps-x`` has an ini key ``cps_x`` with the same help text. A
 value is taken from the command line if given, else from the ini file, else
 the default, and a bad value is a ``pytest.UsageError`` that names the option
 and where the value came from.
+
+Each default is written once, in :data:`OPTIONS`; the fields of
+:class:`Settings` take theirs from that table.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 
@@ -34,6 +38,18 @@ class Option:
     @property
     def dest(self) -> str:
         return self.ini
+
+    @property
+    def setting(self) -> str:
+        """The name of the :class:`Settings` field, e.g. ``full``."""
+        return self.ini[len("cps_"):]
+
+    @property
+    def setting_default(self) -> Any:
+        """The default as a :class:`Settings` value (a path option's as a ``Path``)."""
+        if self.kind == "path" and self.default is not None:
+            return Path(self.default)
+        return self.default
 
 
 OPTIONS = (
@@ -66,6 +82,10 @@ OPTIONS = (
            minimum=1),
 )
 
+# The default of every setting, by Settings field name: the one place the
+# dataclass below takes its defaults from.
+_DEFAULTS: dict[str, Any] = {opt.setting: opt.setting_default for opt in OPTIONS}
+
 
 def add_options(parser: pytest.Parser) -> None:
     group = parser.getgroup("cpsprop", "property-scoped testing of cyber-physical systems")
@@ -83,21 +103,25 @@ def add_options(parser: pytest.Parser) -> None:
 
 @dataclass(frozen=True)
 class Settings:
-    """The resolved options of one run (the defaults are those of the options)."""
+    """The resolved options of one run (the defaults are those of the options).
 
-    full: bool = False
-    max_examples: int | None = None
-    seed: int = 0
-    no_escalate: bool = False
-    report: Path | None = None
-    artifacts: Path | None = None
-    store: Path = Path(".cpsprop/store")
-    stl_backend: str = "auto"
-    full_timeout: float = 300.0
-    conformance: int = 20
-    full_factor: int = 5
-    campaign: int | None = None
-    cli: frozenset = frozenset()   # options given on the command line (their dests)
+    One field per option (``--cps-max-examples`` is ``max_examples``), its
+    default taken from :data:`OPTIONS`.
+    """
+
+    full: bool = _DEFAULTS["full"]
+    max_examples: int | None = _DEFAULTS["max_examples"]
+    seed: int = _DEFAULTS["seed"]
+    no_escalate: bool = _DEFAULTS["no_escalate"]
+    report: Path | None = _DEFAULTS["report"]
+    artifacts: Path | None = _DEFAULTS["artifacts"]
+    store: Path = _DEFAULTS["store"]
+    stl_backend: str = _DEFAULTS["stl_backend"]
+    full_timeout: float = _DEFAULTS["full_timeout"]
+    conformance: int = _DEFAULTS["conformance"]
+    full_factor: int = _DEFAULTS["full_factor"]
+    campaign: int | None = _DEFAULTS["campaign"]
+    cli: frozenset[str] = frozenset()   # options given on the command line (their dests)
 
     def pick(self, name: str, marker_value: Any) -> Any:
         """Precedence for a value a marker can also set: command line, then the
@@ -111,6 +135,19 @@ class Settings:
         return "full" if self.full else "default"
 
 
+def _check_fields() -> None:
+    """An option without a field, or a field without an option, is a bug here:
+    resolve would fail on it, or its default would be written outside the table."""
+    names = {f.name for f in fields(Settings)} - {"cli"}
+    if names != set(_DEFAULTS):
+        raise RuntimeError(f"pytest_cpsprop.options: Settings fields without an option: "
+                           f"{sorted(names - set(_DEFAULTS))}; options without a field: "
+                           f"{sorted(set(_DEFAULTS) - names)}")
+
+
+_check_fields()
+
+
 def resolve(config: pytest.Config) -> Settings:
     values = {opt.dest: _value(config, opt) for opt in OPTIONS}
     cli = frozenset(o.dest for o in OPTIONS if config.getoption(o.dest) is not None)
@@ -120,7 +157,7 @@ def resolve(config: pytest.Config) -> Settings:
         if values[name] is not None:
             values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \
                 else Path(values[name])
-    return Settings(cli=cli, **{k[len("cps_"):]: v for k, v in values.items()})
+    return Settings(cli=cli, **{o.setting: values[o.dest] for o in OPTIONS})
 
 
 def _value(config: pytest.Config, opt: Option) -> Any:
@@ -137,7 +174,10 @@ def _value(config: pytest.Config, opt: Option) -> Any:
     return _CONVERT[opt.kind](opt, raw, source)
 
 
-def _number(cast: Callable[[str], Any], word: str):
+_Converter = Callable[[Option, Any, str], Any]
+
+
+def _number(cast: Callable[[str], Any], word: str) -> _Converter:
     def convert(opt: Option, raw: Any, source: str) -> Any:
         try:
             value = cast(str(raw).strip())
@@ -168,7 +208,7 @@ def _path(opt: Option, raw: Any, source: str) -> str:
     return value
 
 
-_CONVERT = {
+_CONVERT: dict[str, _Converter] = {
     "int": _number(int, "an integer"),
     "float": _number(float, "a number"),
     "choice": _choice,

@@ -47,8 +47,8 @@ conftests and examples, never by the plugin when pytest loads it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -78,11 +78,12 @@ DEFAULT_MAX_COND = 1e12
 # checked solves and index bookkeeping
 # ---------------------------------------------------------------------------
 
-def _describe_indices(idx: Sequence[int], names: Sequence[str] | None = None) -> str:
+def _describe_indices(idx: Sequence[int] | np.ndarray,
+                      names: Sequence[str] | None = None) -> str:
     """Short printable list of indices (or their names) for an error message."""
     items = [repr(names[i]) if names is not None else str(int(i)) for i in idx]
     if len(items) > 12:  # a 5000-dof block would drown the message
-        items = items[:6] + ["..."] + items[-3:] + [f"({len(idx)} in all)"]
+        items = [*items[:6], "...", *items[-3:], f"({len(idx)} in all)"]
     return "[" + ", ".join(items) + "]"
 
 
@@ -259,7 +260,7 @@ class Condensed:
         """The full vector, in the original order, from the kept unknowns."""
         u = self._check_kept(u_kept)
         inner = self._recover(u)
-        full = np.empty((self.n,) + inner.shape[1:])
+        full = np.empty((self.n, *inner.shape[1:]))
         full[self.keep] = u
         full[self.internal] = inner
         return full
@@ -430,7 +431,9 @@ class AffineCondensation:
         self.keep, self.internal = _split_indices(keep, n)
         self.max_cond = max_cond
         self._symmetric = all(_is_symmetric(Kq) for Kq in Ks)
-        self._load_shape = Fs[0].shape[1:] if Fs else None
+        # the trailing shape of a load: () for vectors, (m,) for m load cases;
+        # () also when there is no load (it is then never used)
+        self._load_shape: tuple[int, ...] = Fs[0].shape[1:] if Fs else ()
         self.internal_terms = self._touching_terms(Ks, internal_terms)
         exact_possible = len(self.internal_terms) <= 1
         if method == EXACT and not exact_possible:
@@ -488,7 +491,7 @@ class AffineCondensation:
         self._right = [q for q, Kq in enumerate(Ks) if np.any(Kq[np.ix_(i, p)] != 0)]
         fi = [_as_2d(Ff[i]) for Ff in Fs]
         rhs_parts = [Ks[s][np.ix_(i, p)] for s in self._right] + fi
-        if len(i) and rhs_parts:
+        if self._r is not None and len(i) and rhs_parts:   # _r is set whenever len(i)
             M = Ks[self._r][np.ix_(i, i)]
             sol = _solve_checked(M, np.column_stack(rhs_parts),
                                  _internal_block(i) + f" of term {self._r}",
@@ -558,13 +561,13 @@ class AffineCondensation:
             Ft = np.tensordot(phi, self._fp, axes=1)
             corr = np.einsum("q,f,qfam->am", tl, phi, self._G) / s
             Ft = Ft - corr.reshape(Ft.shape)
-            Zmu = (np.tensordot(phi, self._Z, axes=1) / s).reshape((len(i),) + self._load_shape)
+            Zmu = (np.tensordot(phi, self._Z, axes=1) / s).reshape((len(i), *self._load_shape))
         Y = self._Y
 
         def recover(u: np.ndarray) -> np.ndarray:
             # U_i = (1/s) (sum_f phi_f Z_f - sum_s theta_s Y_s U_p): no solve.
             inner = -np.tensordot(tr, Y, axes=1) @ u / s if len(tr) \
-                else np.zeros((len(i),) + u.shape[1:])
+                else np.zeros((len(i), *u.shape[1:]))
             return inner if Zmu is None else _add_load(inner, Zmu)
 
         return Condensed(Kt, Ft, self.keep, i, self.n, recover)
@@ -727,7 +730,7 @@ class StateSpace:
         E = expm(aug * dt)
         return E[:n, :n], E[:n, n:]
 
-    def simulate(self, u, dt: float, x0=None) -> "Response":
+    def simulate(self, u, dt: float, x0=None) -> Response:
         """Response to samples ``u`` (N x m, or length N for one input) held over ``dt``.
 
         ``x[0] = x0`` (default 0), ``x[k+1] = Ad x[k] + Bd u[k]``,
@@ -748,7 +751,9 @@ class StateSpace:
         for k in range(N):
             xs[k] = x
             x = Ad @ x + Bd @ u[k]
-        ys = xs @ self.C.T + u @ self.D.T
+        D = self.D
+        assert D is not None   # __post_init__ replaces None by zeros
+        ys = xs @ self.C.T + u @ D.T
         return Response(t=np.arange(N) * dt, x=xs, y=ys,
                         state_names=tuple(self.state_names),
                         output_names=tuple(self.output_names))
@@ -973,7 +978,7 @@ class FidelityReport:
                  _percent(s.relative_error)) for s in self.signals]
         widths = [max(len(r[c]) for r in [head, *rows]) for c in range(len(head))]
         lines = ["  ".join(v.ljust(w) if c == 0 else v.rjust(w)
-                           for c, (v, w) in enumerate(zip(r, widths)))
+                           for c, (v, w) in enumerate(zip(r, widths, strict=True)))
                  for r in [head, *rows]]
         lines.insert(1, "  ".join("-" * w for w in widths))
         lines.append(f"worst: {self.worst().name}")

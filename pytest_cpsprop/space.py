@@ -29,11 +29,17 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from .errors import SpaceError
+
+if TYPE_CHECKING:
+    import random
+
+    from hypothesis.strategies import SearchStrategy
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONSTRAINT = re.compile(r"^\s*([A-Za-z_]\w*)\s*(<=|>=)\s*([A-Za-z_]\w*)\s*$")
@@ -49,14 +55,32 @@ class Param:
         if not isinstance(self.name, str) or not _NAME.match(self.name):
             raise SpaceError(f"parameter name {self.name!r} is not an identifier")
 
+    @property
+    def fallback(self) -> Any:
+        """The value a configuration that omits the parameter takes."""
+        raise NotImplementedError
+
+    def contains(self, value: Any) -> bool:
+        """Whether ``value`` is one of the parameter's values."""
+        raise NotImplementedError
+
 
 class _Range(Param):
     """Shared checks of the numeric kinds: bounds of the right type, low <= high,
     a default inside."""
 
+    # Fields of the dataclass subclasses (this class is not a dataclass itself,
+    # so the annotations declare their types and add no field).
+    low: float
+    high: float
+    default: float | None
+
     _word = "number"
 
     def _is_value(self, v: Any) -> bool:
+        raise NotImplementedError
+
+    def _accepts(self, v: Any) -> bool:
         raise NotImplementedError
 
     def __post_init__(self) -> None:
@@ -143,7 +167,7 @@ class Order:
     upper: str
 
     @classmethod
-    def parse(cls, text: str) -> "Order":
+    def parse(cls, text: str) -> Order:
         m = _CONSTRAINT.match(text) if isinstance(text, str) else None
         if not m:
             raise SpaceError(f"constraint {text!r} is not of the form 'a <= b' or 'a >= b'")
@@ -161,6 +185,9 @@ class Space:
     params: tuple[Param, ...]
     constraints: tuple[Order, ...] = field(default=())
     source: str = ""
+    # derived from the above by __init__: the draw order and the reachable ranges
+    _order: tuple[str, ...] = field(init=False, repr=False, compare=False)
+    _bounds: dict[str, tuple[float, float]] = field(init=False, repr=False, compare=False)
 
     def __init__(self, params: Iterable[Param], constraints: Iterable[Order | str] = (),
                  source: str = "") -> None:
@@ -175,7 +202,7 @@ class Space:
 
     # -- construction from data ----------------------------------------------
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], source: str = "") -> "Space":
+    def from_dict(cls, data: Mapping[str, Any], source: str = "") -> Space:
         where = f" in {source}" if source else ""
         if not isinstance(data, Mapping):
             raise SpaceError(f"a space{where} must be a mapping with 'parameters', "
@@ -194,7 +221,7 @@ class Space:
         return cls(params, constraints, source=source)
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "Space":
+    def from_yaml(cls, path: str | Path) -> Space:
         """Load a space from a YAML file; only plain YAML is accepted (safe_load)."""
         import yaml
 
@@ -226,7 +253,7 @@ class Space:
 
     def defaults(self) -> dict[str, Any]:
         """A valid configuration made of defaults, clamped to satisfy the orders."""
-        config = {}
+        config: dict[str, Any] = {}
         for name in self._order:
             p = self[name]
             value = p.fallback
@@ -256,7 +283,7 @@ class Space:
         Such a parameter describes how the system is built (which controller
         version, which airframe), not the scenario.
         """
-        out = {}
+        out: dict[str, Any] = {}
         for p in self.params:
             if isinstance(p, Choice) and len(p.options) == 1:
                 out[p.name] = p.options[0]
@@ -289,7 +316,7 @@ class Space:
                 continue
             lo, hi = self._range(name, out)
             value = min(max(value, lo), hi)
-            out[name] = int(round(value)) if isinstance(p, Int) else float(value)
+            out[name] = round(value) if isinstance(p, Int) else float(value)
         return {n: out[n] for n in self.names}
 
     def check(self, config: Mapping[str, Any]) -> None:
@@ -303,7 +330,8 @@ class Space:
                                  f"{config[c.lower]!r} > {config[c.upper]!r}")
 
     # -- generation --------------------------------------------------------------
-    def strategy(self, fixed: Mapping[str, Any] | None = None):
+    def strategy(self, fixed: Mapping[str, Any] | None = None
+                 ) -> SearchStrategy[dict[str, Any]]:
         """A Hypothesis strategy of configurations (dicts), valid by construction.
 
         Parameters in ``fixed`` are held at the given values (the search over a
@@ -311,21 +339,21 @@ class Space:
         """
         from hypothesis import strategies as st
 
-        fixed = dict(fixed or {})
+        held = dict(fixed or {})
 
         @st.composite
-        def configs(draw):
+        def configs(draw: st.DrawFn) -> dict[str, Any]:
             config: dict[str, Any] = {}
             for name in self._order:
-                if name in fixed:
-                    config[name] = fixed[name]
+                if name in held:
+                    config[name] = held[name]
                 else:
                     config[name] = draw(self._param_strategy(name, config))
             return {n: config[n] for n in self.names}
 
         return configs()
 
-    def _param_strategy(self, name: str, config: Mapping[str, Any]):
+    def _param_strategy(self, name: str, config: Mapping[str, Any]) -> SearchStrategy[Any]:
         from hypothesis import strategies as st
 
         p = self[name]
@@ -333,7 +361,7 @@ class Space:
             return st.sampled_from(p.options)
         lo, hi = self._range(name, config)
         if isinstance(p, Int):
-            return st.integers(min_value=int(math.ceil(lo)), max_value=int(math.floor(hi)))
+            return st.integers(min_value=math.ceil(lo), max_value=math.floor(hi))
         return st.floats(min_value=float(lo), max_value=float(hi),
                          allow_nan=False, allow_infinity=False)
 
@@ -347,27 +375,24 @@ class Space:
                 hi = min(hi, config[c.upper])
         return lo, hi
 
-    def sample(self, rng, *, boundary: float = 0.0,
+    def sample(self, rng: random.Random, *, boundary: float = 0.0,
                fixed: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """A configuration from ``rng`` (a ``random.Random``): uniform, or with
         probability ``boundary`` per parameter at an end of its current range."""
         config: dict[str, Any] = {}
-        fixed = dict(fixed or {})
+        held = dict(fixed or {})
         for name in self._order:
             p = self[name]
-            if name in fixed:
-                config[name] = fixed[name]
+            if name in held:
+                config[name] = held[name]
                 continue
             if isinstance(p, Choice):
                 config[name] = rng.choice(p.options)
                 continue
             lo, hi = self._range(name, config)
-            if rng.random() < boundary:
-                value = rng.choice((lo, hi))
-            else:
-                value = rng.uniform(lo, hi)
+            value = rng.choice((lo, hi)) if rng.random() < boundary else rng.uniform(lo, hi)
             if isinstance(p, Int):
-                value = rng.randint(int(math.ceil(lo)), int(math.floor(hi))) \
+                value = rng.randint(math.ceil(lo), math.floor(hi)) \
                     if value not in (lo, hi) else int(value)
             config[name] = value
         return {n: config[n] for n in self.names}
@@ -396,7 +421,9 @@ class Space:
 def _describe(p: Param) -> str:
     if isinstance(p, Choice):
         return f"one of {list(p.options)}"
-    return f"[{p.low}, {p.high}]"
+    if isinstance(p, _Range):
+        return f"[{p.low}, {p.high}]"
+    return repr(p)
 
 
 def _param_from_dict(name: Any, spec: Any, where: str) -> Param:
@@ -430,12 +457,12 @@ def _draw_order(space: Space) -> tuple[str, ...]:
         if state.get(n) == 2:
             return
         if state.get(n) == 1:
-            cycle = path[path.index(n):] + [n]
+            cycle = [*path[path.index(n):], n]
             raise SpaceError("contradictory ordering constraints: "
                              + " <= ".join(cycle) + " is a cycle")
         state[n] = 1
         for m in succ[n]:
-            visit(m, path + [n])
+            visit(m, [*path, n])
         state[n] = 2
         order.append(n)
 
@@ -450,8 +477,8 @@ def _reachable_bounds(space: Space) -> dict[str, tuple[float, float]]:
     lower bounds propagate forward (a <= b lifts b's low to a's low) and upper
     bounds backward, so whatever is drawn first always leaves room for the rest.
     """
-    bounds = {p.name: (p.low, p.high) for p in space.params if not isinstance(p, Choice)}
-    order = space._order  # type: ignore[attr-defined]
+    bounds = {p.name: (p.low, p.high) for p in space.params if isinstance(p, _Range)}
+    order = space._order
     for n in order:
         for c in space.constraints:
             if c.lower == n:

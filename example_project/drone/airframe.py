@@ -29,8 +29,9 @@ the body; ``p, q, r`` are body-frame angular rates.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from pytest_cpsprop.system import Component
 

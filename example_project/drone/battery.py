@@ -22,8 +22,10 @@ This component runs unchanged in the full model and in the surrogate.
 
 from __future__ import annotations
 
+import itertools
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +59,7 @@ def _curve_segments() -> tuple[tuple[float, float, float, float, float, float], 
     curve = K.CELL_VOLTAGE_CURVE
     inf = math.inf
     segments = [(-inf, curve[0][0], 0.0, curve[0][1], 0.0, 1.0)]
-    for (s0, v0), (s1, v1) in zip(curve, curve[1:]):
+    for (s0, v0), (s1, v1) in itertools.pairwise(curve):
         segments.append((s0, s1, s0, v0, v1 - v0, s1 - s0))
     segments.append((curve[-1][0], inf, 0.0, curve[-1][1], 0.0, 1.0))
     return tuple(segments)
@@ -155,4 +157,4 @@ _RESISTANCE = K.PACK_RESISTANCE
 
 
 #: the curve segments as columns (lo, hi, s0, v0, dv, ds), for ``forecast``
-_SEGMENT_TABLE = tuple(np.array(column) for column in zip(*_SEGMENTS))
+_SEGMENT_TABLE = tuple(np.array(column) for column in zip(*_SEGMENTS, strict=True))

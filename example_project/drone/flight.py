@@ -27,7 +27,8 @@ GOTO 2, LAND 3, PARACHUTE 4.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from pytest_cpsprop.system import Component
 
@@ -322,7 +323,7 @@ class PositionController(Component):
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
         out = self._out
         mode = bus["mode"]
-        if mode == IDLE or mode == PARACHUTE:
+        if mode in (IDLE, PARACHUTE):
             self.law.reset()
             self.yaw_hold = bus["yaw"]
             out["thrust_sp"] = 0.0
@@ -378,8 +379,8 @@ class AttitudeController(Component):
         ixx, iyy, izz = K.INERTIA
         wn = (K.ATT_WN_RP, K.ATT_WN_RP, K.ATT_WN_YAW)
         self.inertia = (ixx, iyy, izz)
-        self.kp = tuple(i * w * w for i, w in zip(self.inertia, wn))
-        self.kd = tuple(2 * K.ATT_ZETA * i * w for i, w in zip(self.inertia, wn))
+        self.kp = tuple(i * w * w for i, w in zip(self.inertia, wn, strict=True))
+        self.kd = tuple(2 * K.ATT_ZETA * i * w for i, w in zip(self.inertia, wn, strict=True))
         self.ki = tuple(K.ATT_KI_RATIO * k for k in self.kp)
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float]:
@@ -458,13 +459,14 @@ class Mixer(Component):
         base = [inv[i][0] * thrust + inv[i][1] * tx + inv[i][2] * ty for i in range(4)]
         yaw = [inv[i][3] * tz for i in range(4)]
         scale = 1.0
-        for b, d in zip(base, yaw):
+        for b, d in zip(base, yaw, strict=True):
             if d > 0.0 and b + d > fmax:
                 scale = min(scale, max(0.0, (fmax - b) / d))
             elif d < 0.0 and b + d < 0.0:
                 scale = min(scale, max(0.0, -b / d))
         kf = K.KF
-        w = [math.sqrt(_clip(b + scale * d, 0.0, fmax) / kf) for b, d in zip(base, yaw)]
+        w = [math.sqrt(_clip(b + scale * d, 0.0, fmax) / kf)
+             for b, d in zip(base, yaw, strict=True)]
         out["w1"], out["w2"], out["w3"], out["w4"] = w
         return out
 

@@ -16,7 +16,7 @@ from pytest_cpsprop.system import System
 from .airframe import Airframe
 from .battery import BatteryMonitor
 from .emergency import EmergencyController
-from .flight import AttitudeController, Mixer, MissionManager, PositionController
+from .flight import AttitudeController, MissionManager, Mixer, PositionController
 from .parachute import ParachuteRelease
 from .reduced import ReducedModes, VerticalFlight
 from .telemetry import Telemetry

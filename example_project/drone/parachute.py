@@ -11,7 +11,8 @@ in the full model and in the surrogate.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 

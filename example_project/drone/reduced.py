@@ -160,7 +160,8 @@ PyBullet model on the parachute property's signals.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -403,7 +404,7 @@ class VerticalFlight(Component):
 
     def _set_fall(self, state: tuple[float, ...]) -> None:
         x, y, self.z, vx, vy, self.v = state
-        self.xy = (x, y, vx, vy) + self.xy[4:]
+        self.xy = (x, y, vx, vy, *self.xy[4:])
         if self.z <= 0.0:
             self.landed = True
 

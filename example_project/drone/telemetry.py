@@ -9,7 +9,8 @@ a parachute property's slice drops it.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from pytest_cpsprop.system import Component
 
