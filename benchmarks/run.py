@@ -16,7 +16,7 @@ with like; nothing here is a timed test. The sections (see
 ``stl_eval``
     rtamt against the numpy STL engine (``benchmarks/stl_eval.measure``).
 ``time_to_confirmed_s``
-    wall time of ``Checker.check()`` on the example's flawed parachute test
+    wall time of ``pytest_cpsprop.pipeline()`` on the example's flawed parachute test
     (search, shrink, escalation) until a confirmed counterexample.
 ``search_vs_random``
     examples to the first violation: the plugin's guided search against
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import dataclasses
 import datetime as _dt
 import json
 import math
@@ -181,31 +180,21 @@ def local_float_constants(low: float, high: float) -> dict[str, Any] | None:
             "inside": [x for x in floats if low <= x <= high]}
 
 
-# -- building checkers outside pytest -----------------------------------------
-def make_settings(store: Path, **overrides: Any):
-    """Settings as pytest would resolve them with no option given.
+# -- the pipeline outside pytest ------------------------------------------------
+def make_checker(system, prop: str):
+    """The property compiled for the system, as a marked test compiles it."""
+    from pytest_cpsprop import prepare
 
-    Built from the option table, so an option added to the plugin gets its
-    default here without this file changing.
-    """
-    from pytest_cpsprop.options import OPTIONS, Settings
-
-    values = {opt.ini[len("cps_"):]: opt.default for opt in OPTIONS}
-    values.update(store=Path(store), report=None)
-    values.update(overrides)
-    names = {f.name for f in dataclasses.fields(Settings)}
-    return Settings(**{k: v for k, v in values.items() if k in names})
+    return prepare(system, prop)
 
 
-def make_checker(system, prop: str, store: Path, *, nodeid: str = "benchmark",
-                 max_examples: int | None = None, seed: int = 0, name: str | None = None):
-    from pytest_cpsprop.check import Checker
-    from pytest_cpsprop.marker import StlSpec
-    from pytest_cpsprop.store import Store
+def run_check(system, prop: str, store: Path, *, nodeid: str, seed: int = 0,
+              max_examples: int | None = None, name: str | None = None):
+    """What the marked test ``nodeid`` computes, with an empty store."""
+    from pytest_cpsprop import check
 
-    spec = StlSpec(prop, "benchmark", max_examples=max_examples, name=name)
-    return Checker(nodeid=nodeid, spec=spec, system=system,
-                   settings=make_settings(store, seed=seed), store=Store(store))
+    return check(system, prop, nodeid=nodeid, seed=seed, store=store, name=name,
+                 max_examples=max_examples or 100)
 
 
 def drone(patched: bool | None):
@@ -226,34 +215,32 @@ def _median(xs):
 
 # -- surrogate_vs_full -----------------------------------------------------------
 def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
-    from pytest_cpsprop.system import Schedule
-
-    ch = make_checker(drone(False), PHI, store)
+    ch = make_checker(drone(False), PHI)
     space = ch.system.space
     rng = random.Random(SVF_SEED)
     configs = [space.sample(rng) for _ in range(n_configs)]
     # Warm-up (imports, the first PyBullet client, numpy's first calls): not counted.
-    warm_s, _ = _timed(lambda: ch.judge_surrogate(configs[0]))
-    warm_f, _ = _timed(lambda: ch.oracle.judge(ch.run_full(configs[0])))
+    warm_s, _ = _timed(lambda: ch.judge(configs[0]))
+    warm_f, _ = _timed(lambda: ch.judge(configs[0], "full"))
     rows = []
     for c in configs:
-        ts, s = _timed(lambda: ch.judge_surrogate(c))
-        trace = ch.run_surrogate(c)
+        ts, s = _timed(lambda: ch.judge(c))
+        trace = ch.run(c)
         tj, _ = _timed(lambda: ch.oracle.judge(trace))
-        tf, f = _timed(lambda: ch.oracle.judge(ch.run_full(c)))
+        tf, f = _timed(lambda: ch.judge(c, "full"))
         rows.append({"surrogate_s": ts, "surrogate_judge_s": tj, "full_s": tf,
                      "surrogate_robustness": s.robustness, "full_robustness": f.robustness})
     # The same surrogate runs again, one after the other, as a search runs them:
     # no PyBullet run in between to evict the caches.
     for row, c in zip(rows, configs):
-        row["surrogate_back_to_back_s"], _ = _timed(lambda: ch.judge_surrogate(c))
+        row["surrogate_back_to_back_s"], _ = _timed(lambda: ch.judge(c))
     # ... and stepped every tick, what skipping ahead saves (judging excluded)
-    schedule = Schedule(ch.slice.components, ch.system.sample_rate)
+    schedule = ch.surrogate.schedule   # the same slice, without skipping ahead
     for row, c in zip(rows, configs):
         complete = space.complete(c)
         row["surrogate_stepped_s"], _ = _timed(lambda: schedule.run(
             complete, seconds=ch.seconds, fidelity="surrogate",
-            record=ch.slice.property_signals, skip_ahead=False))
+            record=ch.slice.property_signals))
     sur = _median([r["surrogate_s"] for r in rows])
     full = _median([r["full_s"] for r in rows])
     back_to_back = _median([r["surrogate_back_to_back_s"] for r in rows])
@@ -276,7 +263,7 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
         "runs": rows,
         "seeds": {"configurations": SVF_SEED},
         "how": "space.sample(random.Random(seed)) of build_system(patched=False); "
-               "surrogate = Checker.judge_surrogate, full = oracle.judge(run_full), "
+               "surrogate = prepare(...).judge(c), full = prepare(...).judge(c, 'full'), "
                "timed in turn on each configuration (ratio), then the surrogate runs "
                "again one after another (back_to_back), and the surrogate's run "
                "stepped every tick, unjudged (stepped_s); one warm-up run of each "
@@ -301,24 +288,23 @@ def stl_eval(repeats: int) -> dict[str, Any]:
 
 # -- time_to_confirmed_s -------------------------------------------------------------
 def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
-    from pytest_cpsprop import results as R
+    from pytest_cpsprop import FullVerdict
 
     rows = []
     for seed in seeds:
         store = store_root / f"ttc-{seed}"       # empty: nothing to replay
         store.mkdir(parents=True, exist_ok=True)
-        t_build, ch = _timed(lambda: make_checker(
-            drone(False), PHI, store, nodeid=FLAWED_NODEID, seed=seed,
+        system = drone(False)
+        seconds, res = _timed(lambda: run_check(
+            system, PHI, store, nodeid=FLAWED_NODEID, seed=seed,
             max_examples=FLAWED_MAX_EXAMPLES, name="phi (flawed)"))
-        seconds, out = _timed(ch.check)
-        res = out.result
         full = res.full
         rows.append({
-            "seed": seed, "seconds": seconds, "checker_build_s": t_build,
-            "confirmed": full is not None and full.verdict == R.CONFIRMED,
-            "full_verdict": full.verdict if full else None,
+            "seed": seed, "seconds": seconds,
+            "confirmed": full is not None and full.verdict == FullVerdict.CONFIRMED,
+            "full_verdict": str(full.verdict) if full else None,
             "examples": res.examples,
-            "surrogate_s": ch.surrogate_seconds,
+            "surrogate_s": res.surrogate.seconds if res.surrogate else None,
             "full_s": full.seconds if full else None,
             "error": res.error,
         })
@@ -333,9 +319,10 @@ def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
         "runs": rows,
         "max_examples": FLAWED_MAX_EXAMPLES,
         "seeds": seeds,
-        "how": "Checker(nodeid of the example's flawed test, Settings(seed=s)).check() "
-               "on build_system(patched=False) with an empty store; wall time of "
-               "check() (search + shrink + escalation); median over the confirmed runs",
+        "how": "pytest_cpsprop.pipeline(build_system(patched=False), PHI, nodeid=<the "
+               "example's flawed test>, seed=s) with an empty store; wall time of "
+               "check() (preparing the property, search, shrink, escalation); median "
+               "over the confirmed runs",
     }
 
 
@@ -381,7 +368,7 @@ def uniform(ch, seed: int, cap: int) -> int | None:
     fixed = {n: v for n, v in space.defaults().items() if n not in ch.slice.params}
     rng = random.Random(seed)
     for i in range(1, cap + 1):
-        if ch.judge_surrogate(space.sample(rng, fixed=fixed)).violated:
+        if ch.judge(space.sample(rng, fixed=fixed)).violated:
             return i
     return None
 
@@ -403,8 +390,8 @@ def _compare(ch, seeds: list[int], cap: int) -> dict[str, Any]:
 def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
     import planted
 
-    parachute = make_checker(drone(False), PHI, store / "a")
-    band = make_checker(planted.build_system(), planted.PROPERTY, store / "b")
+    parachute = make_checker(drone(False), PHI)
+    band = make_checker(planted.build_system(), planted.PROPERTY)
     a = _compare(parachute, seeds, cap)
     a["bug"] = "the example's parachute bug (flawed controller, altitude-gated release)"
     b = _compare(band, seeds, cap)
@@ -431,21 +418,20 @@ def search_vs_random(seeds: list[int], cap: int, store: Path) -> dict[str, Any]:
 # -- agreement -------------------------------------------------------------------------
 def _agreement_rows(configs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Both verdicts on each configuration (runs in a worker process)."""
-    with tempfile.TemporaryDirectory(prefix="cpsprop-agree-") as tmp:
-        ch = make_checker(drone(None), PHI, Path(tmp))
-        rows = []
-        for c in configs:
-            s = ch.judge_surrogate(c)
-            row = {"config": c, "surrogate_robustness": s.robustness,
-                   "surrogate_violated": s.violated}
-            try:
-                f = ch.oracle.judge(ch.run_full(c))
-            except Exception as exc:  # a full-model fault is not a verdict
-                row["error"] = f"{type(exc).__name__}: {exc}"
-            else:
-                row.update(full_robustness=f.robustness, full_violated=f.violated)
-            rows.append(row)
-        return rows
+    ch = make_checker(drone(None), PHI)
+    rows = []
+    for c in configs:
+        s = ch.judge(c)
+        row = {"config": c, "surrogate_robustness": s.robustness,
+               "surrogate_violated": s.violated}
+        try:
+            f = ch.judge(c, "full")
+        except Exception as exc:  # a full-model fault is not a verdict
+            row["error"] = f"{type(exc).__name__}: {exc}"
+        else:
+            row.update(full_robustness=f.robustness, full_violated=f.violated)
+        rows.append(row)
+    return rows
 
 
 def agreement(n_configs: int, workers: int) -> dict[str, Any]:
@@ -573,24 +559,24 @@ def _top(profile: cProfile.Profile, n: int = 15) -> list[dict[str, Any]]:
 def profiles(store: Path) -> dict[str, Any]:
     import planted
 
-    ch = make_checker(drone(False), PHI, store / "p")
+    ch = make_checker(drone(False), PHI)
     config = ch.system.space.sample(random.Random(SVF_SEED))
-    ch.judge_surrogate(config)
-    ch.oracle.judge(ch.run_full(config))
+    ch.judge(config)
+    ch.judge(config, "full")
     out = {}
-    for name, fn in (("surrogate_run", lambda: ch.judge_surrogate(config)),
-                     ("full_run", lambda: ch.oracle.judge(ch.run_full(config)))):
+    for name, fn in (("surrogate_run", lambda: ch.judge(config)),
+                     ("full_run", lambda: ch.judge(config, "full"))):
         prof = cProfile.Profile()
         prof.runcall(fn)
         out[name] = _top(prof)
     store_c = store / "pc"
     store_c.mkdir(parents=True, exist_ok=True)
-    checker = make_checker(drone(False), PHI, store_c, nodeid=FLAWED_NODEID,
-                           max_examples=FLAWED_MAX_EXAMPLES)
+    system = drone(False)
     prof = cProfile.Profile()
-    prof.runcall(checker.check)
+    prof.runcall(lambda: run_check(system, PHI, store_c, nodeid=FLAWED_NODEID,
+                                   max_examples=FLAWED_MAX_EXAMPLES))
     out["check"] = _top(prof)
-    band = make_checker(planted.build_system(), planted.PROPERTY, store / "pb")
+    band = make_checker(planted.build_system(), planted.PROPERTY)
     prof = cProfile.Profile()
     prof.runcall(lambda: guided(band, 0, 2000))
     out["guided_search_planted"] = _top(prof)

@@ -58,36 +58,28 @@ def uniform_rate(runs: int, seed: int = 0) -> tuple[int, int]:
     import random
 
     from drone.model import build_system
-    from pytest_cpsprop.check import Checker
-    from pytest_cpsprop.marker import StlSpec
-    from pytest_cpsprop.options import Settings
-    from pytest_cpsprop.store import Store
+    from pytest_cpsprop import prepare
 
-    checker = Checker(nodeid="uniform", spec=StlSpec(PHI, "drone"),
-                      system=build_system(patched=False), settings=Settings(),
-                      store=Store(Path("unused")))
+    harness = prepare(build_system(patched=False), PHI)
     rng = random.Random(seed)
-    hits = sum(checker.judge_surrogate(checker.system.space.sample(rng)).violated
+    hits = sum(harness.judge(harness.system.space.sample(rng)).violated
                for _ in range(runs))
     return hits, runs
 
 
 def timings(repeats: int = 3) -> tuple[float, float]:
     from drone.model import build_system
-    from pytest_cpsprop.system import FULL, SURROGATE, run
+    from pytest_cpsprop import prepare
 
-    system = build_system(patched=False)
-    config = system.space.complete(PAPER_CONFIG)
-    seconds = system.duration + 2.0 + system.period
-    sl = system.slice(PHI)
+    harness = prepare(build_system(patched=False), PHI)
 
-    def once(components, fidelity):
+    def once(fidelity: str) -> float:
         started = time.perf_counter()
-        run(components, config, seconds=seconds, sample_rate=48.0, fidelity=fidelity)
+        harness.run(PAPER_CONFIG, fidelity, everything=True)
         return time.perf_counter() - started
 
-    full = statistics.median(once(system.components, FULL) for _ in range(repeats))
-    sur = statistics.median(once(sl.components, SURROGATE) for _ in range(repeats))
+    full = statistics.median(once("full") for _ in range(repeats))
+    sur = statistics.median(once("surrogate") for _ in range(repeats))
     return full, sur
 
 

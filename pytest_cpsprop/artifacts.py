@@ -18,6 +18,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from .results import plain
 from .store import file_name
 
 _POSITION = ("x", "y", "altitude")
@@ -64,7 +65,6 @@ def write_trace(path: Path, trace: Any, robustness: Any = None,
 def write_config(path: Path, config: Mapping[str, Any], header: str = "") -> str:
     import yaml
 
-    from .results import plain
 
     text = (f"# {header}\n" if header else "") + yaml.safe_dump(
         plain(dict(config)), sort_keys=False, default_flow_style=False)

@@ -23,6 +23,8 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from .space import Choice, Int
+
 Judge = Callable[[Mapping[str, Any]], Any]  # config -> Judgement (counts a budget)
 
 _H = 1e-3   # finite-difference step, as a fraction of each parameter's range
@@ -43,8 +45,6 @@ class Budget:
 
 def numeric(space: Any, free: Sequence[str]) -> list[str]:
     """The free parameters with a range to move in."""
-    from .space import Choice
-
     return [n for n in free if not isinstance(space[n], Choice)
             and space[n].high > space[n].low]
 
@@ -124,8 +124,6 @@ def descend_from(space: Any, names: Sequence[str], starts, judge: Judge, budget:
 
 def _moved(space: Any, x: Mapping[str, Any], delta: Mapping[str, float]) -> dict[str, Any]:
     """``x`` moved by ``delta`` (fractions of each range), put back into the space."""
-    from .space import Int
-
     moved = dict(x)
     for n, d in delta.items():
         p = space[n]
@@ -137,8 +135,6 @@ def _moved(space: Any, x: Mapping[str, Any], delta: Mapping[str, float]) -> dict
 def simplify(space: Any, free: Sequence[str], config: Mapping[str, Any], judgement: Any,
              judge: Judge, budget: Budget) -> tuple[dict[str, Any], Any]:
     """Make a violating configuration simpler while it still violates."""
-    from .space import Choice, Int
-
     best, best_j = dict(config), judgement
     defaults = space.defaults()
     for n in free:

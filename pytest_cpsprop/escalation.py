@@ -17,85 +17,74 @@ import contextlib
 import signal
 import threading
 import time
-from typing import Any, Callable, Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any, Iterator, Mapping
 
-from . import results as R
+from .component import Trace
 from .errors import CpsError, SimulationError, SimulationTimeout
+from .harness import Harness
+from .outcomes import Fidelity, FullVerdict
+from .results import Verdict
 
 
-def judge_full(run_full: Callable[[Mapping[str, Any]], Any], judge: Callable,
-               config: Mapping[str, Any], timeout: float | None) -> R.Verdict:
-    """Run ``config`` on the full model and return its verdict (never raises a
-    user fault: faults become ``error``/``timeout`` verdicts with the reason)."""
+@dataclass
+class FullRun:
+    """The full model's verdict on one configuration, and its trace if it ran."""
+
+    verdict: Verdict
+    trace: Trace | None = None
+
+
+def judge_full(harness: Harness, config: Mapping[str, Any]) -> FullRun:
+    """Run ``config`` on the full model and judge it (never raises a user
+    fault: faults become ``error``/``timeout`` verdicts with the reason)."""
     started = time.perf_counter()
+
+    def took() -> float:
+        return time.perf_counter() - started
+
     try:
-        with _alarm(timeout):
-            trace = run_full(config)
-        judgement = judge(trace)
+        with _alarm(harness.full_timeout):
+            trace = harness.run(config, Fidelity.FULL)
+        judgement = harness.oracle.judge(trace)
     except SimulationTimeout as exc:
-        return R.Verdict(R.TIMEOUT, seconds=time.perf_counter() - started, reason=str(exc))
+        return FullRun(Verdict(FullVerdict.TIMEOUT, seconds=took(), reason=str(exc)))
     except (SimulationError, CpsError) as exc:
         missing = _missing_module(exc)
         if missing:
-            return R.Verdict(R.SKIPPED, seconds=time.perf_counter() - started,
-                             reason=f"{missing} not installed")
-        return R.Verdict(R.ERROR, seconds=time.perf_counter() - started, reason=str(exc))
-    seconds = time.perf_counter() - started
-    verdict = R.CONFIRMED if judgement.violated else R.SATISFIED
-    return R.Verdict(verdict, robustness=judgement.robustness, seconds=seconds,
-                     first_violation_s=judgement.first_violation_s)
+            return FullRun(Verdict(FullVerdict.SKIPPED, seconds=took(),
+                                   reason=f"{missing} not installed"))
+        return FullRun(Verdict(FullVerdict.ERROR, seconds=took(), reason=str(exc)))
+    verdict = FullVerdict.CONFIRMED if judgement.violated else FullVerdict.SATISFIED
+    return FullRun(Verdict(verdict, robustness=judgement.robustness, seconds=took(),
+                           first_violation_s=judgement.first_violation_s), trace)
 
 
-def escalate(run_full, judge, config, timeout) -> R.Verdict:
-    """Full verdict for a surrogate counterexample."""
-    verdict = judge_full(run_full, judge, config, timeout)
-    if verdict.verdict == R.SATISFIED:
-        verdict.verdict = R.NOT_REPRODUCED
-        verdict.reason = (f"the full model satisfies the property on this configuration "
-                          f"(robustness {verdict.robustness:.4g}): the surrogate disagrees "
-                          f"with the full model here")
-    return verdict
-
-
-def conformance(configs, run_surrogate_judged, run_full, judge, timeout) -> dict[str, Any]:
-    """Both fidelities on each configuration; count agreements and misses.
-
-    A miss is a configuration the full model violates but the surrogate
-    satisfies: the surrogate would hide a real bug there. Configurations the
-    full model could not judge (error, timeout, skipped) are kept as faults,
-    outside the agreement count.
-    """
-    judged, faults = [], []
-    for config in configs:
-        s = run_surrogate_judged(config)
-        f = judge_full(run_full, judge, config, timeout)
-        if f.verdict in (R.ERROR, R.TIMEOUT, R.SKIPPED):
-            faults.append({"config": dict(config), "surrogate": s.robustness,
-                           "full": f.verdict, "reason": f.reason})
-            continue
-        full_violates = f.verdict == R.CONFIRMED
-        judged.append({"config": dict(config), "surrogate": s.robustness,
-                       "full": f.robustness, "agree": s.violated == full_violates,
-                       "missed": full_violates and not s.violated})
-    agree = sum(r["agree"] for r in judged)
-    return {
-        "configs": len(judged),
-        "agree": agree,
-        "rate": (agree / len(judged)) if judged else None,
-        "missed": [r for r in judged if r["missed"]],
-        "judged": judged,
-        "faults": faults,
-    }
+def escalate(harness: Harness, config: Mapping[str, Any],
+             skip: str | None = None) -> FullRun:
+    """The full verdict on a surrogate counterexample; ``skip`` says why the
+    full model is not to be run (the verdict is then ``skipped``)."""
+    if skip is not None:
+        return FullRun(Verdict(FullVerdict.SKIPPED, reason=skip))
+    run = judge_full(harness, config)
+    v = run.verdict
+    if v.verdict == FullVerdict.SATISFIED:
+        v.verdict = FullVerdict.NOT_REPRODUCED
+        v.reason = (f"the full model satisfies the property on this configuration "
+                    f"(robustness {v.robustness:.4g}): the surrogate disagrees "
+                    f"with the full model here")
+    return run
 
 
 def _missing_module(exc: BaseException) -> str | None:
     """The name of a module whose absence caused ``exc``, if that is the cause."""
     seen = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, ModuleNotFoundError):
-            return exc.name
-        exc = exc.__cause__ or exc.__context__
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if isinstance(cause, ModuleNotFoundError):
+            return cause.name
+        cause = cause.__cause__ or cause.__context__
     return None
 
 
@@ -108,7 +97,7 @@ def _alarm(timeout: float | None) -> Iterator[None]:
         yield
         return
 
-    def expire(signum, frame):
+    def expire(signum: int, frame: Any) -> None:
         raise SimulationTimeout(f"full run exceeded {timeout:g} s of wall time "
                                 f"(interrupted inside a component step)")
 

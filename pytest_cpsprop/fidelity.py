@@ -13,7 +13,11 @@ numpy is imported when the function runs, not when this module is imported.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
+
+from .harness import Harness
+from .outcomes import Fidelity
 
 if TYPE_CHECKING:  # pragma: no cover
     from .reduction import FidelityReport
@@ -52,25 +56,18 @@ def fidelity(system: System, config: Mapping[str, Any], spec: Any,
     A signal the surrogate does not write (its component was dropped from the
     slice) is a :class:`~pytest_cpsprop.errors.ReductionError` naming it.
     """
-    from dataclasses import replace
+    from .reduction import compare_traces  # numpy at load: a heavy module
 
-    from .reduction import compare_traces
-    from .system import FULL, SURROGATE, run
-
-    cut = system.slice(spec)
+    harness = Harness(system, spec, full_timeout=timeout)
     if signals is None:
-        signals = cut.property_signals
+        signals = harness.slice.property_signals
     elif isinstance(signals, str):
         signals = [signals]
-    if seconds is None:
-        seconds = system.run_length(spec)
-    complete = system.space.complete(config)
-    assert system.sample_rate is not None   # System.__post_init__ fills it in
-    rate = float(system.sample_rate)
-    full = run(system.components, complete, seconds=seconds, sample_rate=rate,
-               fidelity=FULL, timeout=timeout)
-    surrogate = run(cut.components, complete, seconds=seconds, sample_rate=rate,
-                    fidelity=SURROGATE)
+    if seconds is not None:
+        harness.seconds = seconds
+    seconds = harness.seconds
+    full = harness.run(config, Fidelity.FULL)
+    surrogate = harness.run(config, Fidelity.SURROGATE, everything=True)
     report = compare_traces(full.signals, surrogate.signals, list(signals), system.period)
     ran = (f"reference: full model, {len(full.components)} components, "
            f"{full.seconds:.2f} s wall for {seconds:g} s simulated",

@@ -22,7 +22,7 @@ from .errors import TraceError
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
 
-    from .system import Trace
+    from .component import Trace
 
 
 @dataclass

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import pytest
 
-from . import options, session
+from . import options, report, session
+from . import session as glue  # pytest_sessionfinish's own argument is named session
+from .pipeline import Checked
 from .errors import CpsError
-from .marker import SIGNATURE
+from .failures import CheckError, PropertyViolation
+from .marker import SIGNATURE, StlSpec
 
 STATE = pytest.StashKey[session.RunState]()
-SPEC = pytest.StashKey["session.StlSpec"]()
-CHECKED = pytest.StashKey[object]()
+SPEC = pytest.StashKey[StlSpec]()
+CHECKED = pytest.StashKey[Checked]()
 REPORT_KEY = "cpsprop"
 
 
@@ -85,12 +88,10 @@ def _cpsprop_check(request: pytest.FixtureRequest):
     if spec is None:
         return None
     state = request.config.stash[STATE]
-    checked = session.run_check(request, spec, state)
+    checked = session.run_check_for(request, spec, state)
     request.node.stash[CHECKED] = checked
     if checked.error is not None:
-        from .report import error_message
-
-        raise session.CheckError(error_message(checked.result, checked.error))
+        raise CheckError(report.error_message(checked.result, checked.error))
     session.warn_problems(checked)
     return checked.result
 
@@ -109,9 +110,7 @@ def pytest_runtest_call(item: pytest.Item):
     """Fail a violated stl test before its body runs; otherwise run the body."""
     checked = item.stash.get(CHECKED, None)
     if checked is not None:
-        from .report import junit_properties
-
-        item.user_properties.extend(junit_properties(checked.result))
+        item.user_properties.extend(report.junit_properties(checked.result))
         failure = session.failure_for(checked.result)
         if failure is not None:
             raise failure
@@ -123,7 +122,7 @@ def pytest_runtest_makereport(item: pytest.Item, call):
     """Show our messages without tracebacks; attach results to the teardown report."""
     report = yield
     if call.excinfo is not None and isinstance(
-            call.excinfo.value, (session.PropertyViolation, session.CheckError)) \
+            call.excinfo.value, (PropertyViolation, CheckError)) \
             and not hasattr(report, "wasxfail"):
         report.longrepr = str(call.excinfo.value)
     if call.when == "teardown":
@@ -150,9 +149,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
     session.terminal_summary(terminalreporter, config.stash[STATE])
 
 
-def pytest_sessionfinish(session: pytest.Session, exitstatus) -> None:
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     """Write the JSON report, once, on the controller."""
-    from . import session as glue
-
-    if STATE in session.config.stash:
-        glue.finish(session.config.stash[STATE])
+    config = session.config
+    if STATE in config.stash:
+        glue.finish(config.stash[STATE])

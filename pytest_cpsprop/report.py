@@ -15,20 +15,11 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from . import results as R
+from .failures import CheckError
+from .outcomes import HEADLINES
 from .results import plain
 
 SCHEMA_VERSION = 1
-
-_HEADLINES = {
-    "confirmed": "property violated: the surrogate counterexample is confirmed on the "
-                 "full model",
-    "mismatch": "surrogate mismatch: the surrogate violates the property but the full "
-                "model does not reproduce it",
-    "surrogate_only": "property violated on the surrogate (full model not run)",
-    "full_error": "property violated on the surrogate; the full-model run failed",
-    "missed_violation": "missed violation: the full model violates the property where "
-                        "the surrogate is satisfied",
-}
 
 
 def _num(v: float | None, fmt: str = ".4g") -> str:
@@ -69,8 +60,8 @@ def verdict_line(label: str, v: R.Verdict | None) -> str:
 
 def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
     """The message of a failing stl test: what failed, where, and what to do."""
-    lines = [f"cpsprop: {_HEADLINES.get(res.outcome, res.outcome)}",
-             f"  property:  {res.property}"]
+    lines = [f"cpsprop: {HEADLINES.get(res.outcome, res.outcome)}",
+             f"  property:  {res.formula}"]
     if res.slice:
         lines.append(f"  {res.slice.line}")
     sur = res.surrogate
@@ -112,10 +103,8 @@ def reproduce_flags(res: R.CpsResult) -> str:
 
 
 def error_message(res: R.CpsResult, cause: BaseException) -> str:
-    from .session import CheckError
-
     head = str(cause) if isinstance(cause, CheckError) else f"{type(cause).__name__}: {cause}"
-    lines = [f"cpsprop: {head}", f"  property:  {res.property}"]
+    lines = [f"cpsprop: {head}", f"  property:  {res.formula}"]
     if res.slice:
         lines.append(f"  {res.slice.line}")
     config = getattr(cause, "config", None)
@@ -168,7 +157,7 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
             "nodeid": r.nodeid,
             "outcome": outcomes.get(r.nodeid, "unknown"),
             "kind": r.outcome,
-            "property": r.property,
+            "property": r.formula,
             "name": d.get("name"),
             "system": r.system,
             "slice": d["slice"],
@@ -223,7 +212,7 @@ def _default(value: Any) -> Any:
 
 
 def junit_properties(res: R.CpsResult) -> list[tuple[str, Any]]:
-    props = [("cps_property", res.property), ("cps_examples", res.examples),
+    props = [("cps_property", res.formula), ("cps_examples", res.examples),
              ("cps_kind", res.outcome)]
     if res.surrogate:
         props += [("cps_surrogate_verdict", res.surrogate.verdict),
@@ -233,4 +222,5 @@ def junit_properties(res: R.CpsResult) -> list[tuple[str, Any]]:
                   ("cps_full_robustness", _num(res.full.robustness, ".6g"))]
     if res.slice:
         props.append(("cps_slice", res.slice.line))
-    return props
+    # plain strings: user properties travel on reports (xdist's serializer)
+    return [(name, plain(value)) for name, value in props]

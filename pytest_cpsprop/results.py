@@ -9,25 +9,21 @@ through ``to_dict`` / ``from_dict``.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from enum import Enum
+from typing import TYPE_CHECKING, Any
 
-# Surrogate verdicts.
-VIOLATED = "violated"
-SATISFIED = "satisfied"
-# Full-model verdicts.
-CONFIRMED = "confirmed"
-NOT_REPRODUCED = "not_reproduced"
-SKIPPED = "skipped"
-ERROR = "error"
-TIMEOUT = "timeout"
-# Store entry states after a replay.
-STILL_FAILING = "still_failing"
-FIXED = "fixed"
+from .outcomes import Kind, RunVerdict, kind_of_violation
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .slicing import Slice
 
 
 def plain(value: Any) -> Any:
-    """``value`` made of plain Python values (numpy scalars become numbers), so
-    YAML and JSON writers and xdist's serializer all accept it."""
+    """``value`` made of plain Python values (numpy scalars become numbers,
+    outcome enums their strings), so YAML and JSON writers and xdist's
+    serializer all accept it."""
+    if isinstance(value, Enum):
+        return value.value
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -47,7 +43,7 @@ class SliceInfo:
     line: str
 
     @classmethod
-    def from_slice(cls, sl: Any) -> "SliceInfo":
+    def from_slice(cls, sl: Slice) -> SliceInfo:
         return cls(kept=list(sl.kept), dropped=list(sl.dropped),
                    signals=list(sl.property_signals), stand_ins=dict(sl.stand_ins),
                    state_dims=dict(sl.state_dims), line=sl.line())
@@ -64,7 +60,7 @@ class Verdict:
     first_violation_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return plain(asdict(self))  # type: ignore[no-any-return]
 
 
 @dataclass
@@ -87,7 +83,7 @@ class CpsResult:
     """
 
     nodeid: str
-    property: str
+    formula: str                     # the property's STL text, as the marker gives it
     name: str | None = None
     system: str = ""
     slice: SliceInfo | None = None
@@ -110,27 +106,27 @@ class CpsResult:
 
     @property
     def violated(self) -> bool:
-        return self.surrogate is not None and self.surrogate.verdict == VIOLATED
+        return self.surrogate is not None and self.surrogate.verdict == RunVerdict.VIOLATED
 
     @property
-    def outcome(self) -> str:
-        """The failure kind this result stands for, or ``"passed"``."""
+    def outcome(self) -> Kind:
+        """The kind this result stands for: ``passed``, or how it failed."""
         if self.error:
-            return "error"
+            return Kind.ERROR
         if self.agreement and self.agreement.get("missed"):
-            return "missed_violation"
+            return Kind.MISSED_VIOLATION
         if not self.violated:
-            return "passed"
-        full = self.full.verdict if self.full else SKIPPED
-        return {CONFIRMED: "confirmed", NOT_REPRODUCED: "mismatch",
-                ERROR: "full_error", TIMEOUT: "full_error"}.get(full, "surrogate_only")
+            return Kind.PASSED
+        return kind_of_violation(self.full.verdict if self.full else None)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return plain(asdict(self))  # type: ignore[no-any-return]
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "CpsResult":
+    def from_dict(cls, data: dict[str, Any]) -> CpsResult:
         data = dict(data)
+        if "property" in data:  # the field's name in reports and earlier releases
+            data.setdefault("formula", data.pop("property"))
         known = {f.name for f in fields(cls)}
         data = {k: v for k, v in data.items() if k in known}
         if data.get("slice") is not None:

@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
+from .descent import Budget, descend_from, numeric, simplify
 from .errors import CpsError, SimulationError
 
 
@@ -170,8 +171,6 @@ class Search:
 
     def _descent(self, budget: int) -> bool:
         """Robustness descent from the best starts; True when it found a violation."""
-        from .descent import Budget, descend_from, numeric, simplify
-
         names = numeric(self.space, self.free)
         if budget <= 0 or not names or not self._starts:
             return False

@@ -10,63 +10,49 @@ these functions, only once a marked test is collected or run.
 from __future__ import annotations
 
 import warnings
+from importlib import import_module
 from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
 
-from . import __version__
+# fidelity is imported for its module only: see _load_heavy_modules
+from . import __version__, fidelity, report  # noqa: F401
+from .api import Checked, CheckRequest, run_check
 from .errors import CpsError
+from .failures import (
+    FAILURES,
+    CheckError,
+    ConfirmedViolation,
+    FullModelFault,
+    MissedViolation,
+    PropertyViolation,
+    SurrogateMismatch,
+    SurrogateOnlyViolation,
+)
+from .layers import HEAVY_MODULES
 from .marker import StlSpec, parse_marker
 from .options import Settings
+from .outcomes import FullVerdict
+from .results import CpsResult
+from .stl import as_property
+from .store import Store
+from .system import System
+
+__all__ = ["CheckError", "ConfirmedViolation", "CpspropWarning", "FullModelFault",
+           "MissedViolation", "PropertyViolation", "RunState", "SurrogateMismatch",
+           "SurrogateOnlyViolation"]
 
 
 class CpspropWarning(pytest.PytestWarning):
     """Something the plugin noticed that does not stop the run (a corrupt store file)."""
 
 
-class PropertyViolation(AssertionError):
-    """An stl test failed: the message is the full, human-readable report."""
-
-
-class ConfirmedViolation(PropertyViolation):
-    """Violated on the surrogate and confirmed on the full model.
-
-    ``@pytest.mark.xfail(raises=ConfirmedViolation, strict=True)`` documents a
-    known bug: the test is expected to fail exactly this way.
-    """
-
-
-class SurrogateMismatch(PropertyViolation):
-    """The surrogate violates the property where the full model does not."""
-
-
-class MissedViolation(PropertyViolation):
-    """The full model violates the property where the surrogate is satisfied."""
-
-
-class FullModelFault(PropertyViolation):
-    """A surrogate violation whose full-model run crashed or timed out."""
-
-
-class SurrogateOnlyViolation(PropertyViolation):
-    """Violated on the surrogate; the full model was not run."""
-
-
-_FAILURES = {"confirmed": ConfirmedViolation, "mismatch": SurrogateMismatch,
-             "missed_violation": MissedViolation, "full_error": FullModelFault,
-             "surrogate_only": SurrogateOnlyViolation}
-
-
-class CheckError(Exception):
-    """Raised at setup when the check itself cannot be done (bad input, crash)."""
-
-
 @dataclass
 class RunState:
     settings: Settings
     is_worker: bool
-    results: list[Any] = field(default_factory=list)        # CpsResult, controller side
+    results: list[CpsResult] = field(default_factory=list)   # controller side
     outcomes: dict[str, str] = field(default_factory=dict)
     notes: set[str] = field(default_factory=set)
     store_paths: dict[str, str] = field(default_factory=dict)
@@ -87,15 +73,11 @@ def spec_for(item: pytest.Item) -> StlSpec | None:
         raise CpsError(f"{item.nodeid}: one stl marker per test (found {len(marks)}); "
                        f"write one test per property, or combine them with 'and'")
     spec = parse_marker(marks[0])
-    from .stl import as_property
-
     as_property(spec.property)  # a syntax error fails collection, not the run
     return spec
 
 
-def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> Any:
-    from .system import System
-
+def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> System:
     try:
         value = request.getfixturevalue(spec.system)
     except pytest.FixtureLookupError:
@@ -113,7 +95,23 @@ def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> Any:
     return value
 
 
-def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
+def request_for(nodeid: str, spec: StlSpec, system: System, s: Settings) -> CheckRequest:
+    """What a marked test asks for, with the options' precedence applied."""
+    budget = s.pick("max_examples", spec.max_examples) or 100
+    skip_full = ("--cps-no-escalate" if s.no_escalate else
+                 "escalate=False on the marker" if not spec.escalate else None)
+    return CheckRequest(
+        nodeid=nodeid, formula=spec.property, system=system, name=spec.name,
+        budget=budget * s.full_factor if s.full else budget, seed=s.seed,
+        profile=s.profile,
+        conformance=s.pick("conformance", spec.conformance) if s.full else 0,
+        campaign=s.campaign, skip_full=skip_full,
+        full_timeout=s.pick("full_timeout", spec.full_timeout),
+        stl_backend=s.stl_backend, artifacts=s.artifacts,
+        campaign_root=s.store.parent / "artifacts")
+
+
+def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState) -> Checked:
     """The pipeline for one test, with interrupt safety and clear errors.
 
     Always returns a Checked (never raises a user's fault): a problem found
@@ -121,62 +119,44 @@ def run_check(request: pytest.FixtureRequest, spec: StlSpec, state: RunState):
     does not fit it) is a Checked with an error, so it still reaches the JSON
     report and JUnit, like a crash during the search.
     """
-    from .check import Checked, Checker
-    from .results import CpsResult
-    from .store import INTERRUPTED, Store, new_entry
-
-    _import_the_pipeline()
     item = request.node
-    store = Store(state.settings.store)
+    settings = state.settings
+    _load_heavy_modules()
     progress = _progress(request.config, item.nodeid)
     try:
-        system = get_system(request, spec)
-        checker = Checker(nodeid=item.nodeid, spec=spec, system=system,
-                          settings=state.settings, store=store, progress=progress)
-    except (CheckError, CpsError) as exc:
-        message = str(exc) if isinstance(exc, CheckError) else f"{item.nodeid}: {exc}"
-        result = CpsResult(nodeid=item.nodeid, property=spec.property, name=spec.name,
-                           seed=state.settings.seed, profile=state.settings.profile,
-                           error=message)
-        return Checked(result, error=CheckError(message))
-    try:
         try:
-            checked = checker.check()
+            system = get_system(request, spec)
+            checked = run_check(request_for(item.nodeid, spec, system, settings),
+                                Store(settings.store), progress)
         finally:
             if progress is not None:
                 progress.finish()
-    except KeyboardInterrupt:
-        config, rho = checker.best_so_far()
-        if config is not None:  # no counterexample is ever lost, even on Ctrl-C
-            store.record(item.nodeid, [new_entry(spec.property, config, INTERRUPTED,
-                                                 surrogate=rho)])
-        raise
-    state.notes.update(checker.notes)
-    if checked.result.full and checked.result.full.reason.endswith("not installed"):
-        state.notes.add(f"full model skipped: {checked.result.full.reason}; the surrogate "
+    except (CheckError, CpsError) as exc:
+        message = str(exc) if isinstance(exc, CheckError) else f"{item.nodeid}: {exc}"
+        result = CpsResult(nodeid=item.nodeid, formula=spec.property, name=spec.name,
+                           seed=settings.seed, profile=settings.profile, error=message)
+        return Checked(result, error=CheckError(message))
+    state.notes.update(checked.notes)
+    full = checked.result.full
+    if full and full.verdict == FullVerdict.SKIPPED and full.reason.endswith("not installed"):
+        state.notes.add(f"full model skipped: {full.reason}; the surrogate "
                         f"still ran (install the 'full' extra)")
     if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
         request.session.shouldstop = "cpsprop campaign interrupted"
     return checked
 
 
-_PIPELINE = ("artifacts", "check", "descent", "escalation", "fidelity", "oracle",
-             "reduction", "report", "results", "search", "skipping", "slicing", "space",
-             "stl", "store", "system")
-
-
-def _import_the_pipeline() -> None:
-    """Import every module of the pipeline before the first search.
+def _load_heavy_modules() -> None:
+    """Load the package's heavy modules (``layers.HEAVY_MODULES``) before a search.
 
     Hypothesis draws a share of its numbers from literals of the "local"
     modules loaded at that moment (an editable install of this plugin counts
-    as local), so which modules happen to be loaded must not depend on which
-    tests ran before in this process: that keeps a seed's search the same in a
-    serial run and on any xdist worker.
+    as local). The light modules are all loaded with the plugin; loading the
+    heavy ones here too means that which modules happen to be loaded does not
+    depend on which tests ran before in this process, so a seed's search is
+    the same in a serial run and on any xdist worker.
     """
-    from importlib import import_module
-
-    for name in _PIPELINE:
+    for name in sorted(HEAVY_MODULES):
         import_module(f"{__package__}.{name}")
 
 
@@ -187,12 +167,9 @@ def warn_problems(checked: Any) -> None:
         warnings.warn(CpspropWarning(problem), stacklevel=2)
 
 
-def failure_for(result: Any) -> PropertyViolation | None:
-    from .report import failure_message
-
-    kind = result.outcome
-    cls = _FAILURES.get(kind)
-    return cls(failure_message(result)) if cls else None
+def failure_for(result: CpsResult) -> PropertyViolation | None:
+    cls = FAILURES.get(result.outcome)
+    return cls(report.failure_message(result)) if cls else None
 
 
 class _Progress:
@@ -234,19 +211,16 @@ def _progress(config: pytest.Config, nodeid: str) -> _Progress | None:
         return None
     return _Progress(tr, config.pluginmanager.get_plugin("capturemanager"), nodeid)
 
-def record(state: RunState, report: pytest.TestReport, data: dict | None) -> None:
+def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None) -> None:
     """Remember outcomes; on the teardown report, keep the result and store entries."""
-    if report.when == "call" or (report.when == "setup" and report.outcome != "passed"):
-        outcome = "xfailed" if hasattr(report, "wasxfail") and report.skipped else \
-            report.outcome
-        if report.when == "setup" and report.failed:
+    if rep.when == "call" or (rep.when == "setup" and rep.outcome != "passed"):
+        outcome = "xfailed" if hasattr(rep, "wasxfail") and rep.skipped else \
+            rep.outcome
+        if rep.when == "setup" and rep.failed:
             outcome = "error"
-        state.outcomes[report.nodeid] = outcome
-    if report.when != "teardown" or not data:
+        state.outcomes[rep.nodeid] = outcome
+    if rep.when != "teardown" or not data:
         return
-    from .results import CpsResult
-    from .store import Store
-
     result = CpsResult.from_dict(data["result"])
     state.results.append(result)
     entries = data.get("entries") or []
@@ -259,15 +233,14 @@ def record(state: RunState, report: pytest.TestReport, data: dict | None) -> Non
 def terminal_summary(tr: Any, state: RunState) -> None:
     if state.is_worker or not (state.results or state.notes):
         return
-    from .report import counterexample_blocks, replay_lines, summary_rows
     tr.write_sep("=", "cpsprop")
-    for row in summary_rows(state.results):
+    for row in report.summary_rows(state.results):
         tr.write_line(row)
     if tr.config.get_verbosity() >= 0:
-        for block in counterexample_blocks(state.results):
+        for block in report.counterexample_blocks(state.results):
             tr.write_line("")
             tr.write_line(block)
-    replays = replay_lines(state.results)
+    replays = report.replay_lines(state.results)
     if replays:
         tr.write_line("")
         for line in replays:
@@ -293,8 +266,6 @@ def finish(state: RunState) -> None:
     """Write the JSON report, once, on the controller."""
     if state.is_worker or state.settings.report is None:
         return
-    from .report import json_document, write_json
-
-    doc = json_document(state.results, settings=state.settings, version=__version__,
+    doc = report.json_document(state.results, settings=state.settings, version=__version__,
                         outcomes=state.outcomes)
-    write_json(state.settings.report, doc)
+    report.write_json(state.settings.report, doc)

@@ -7,14 +7,14 @@ latched, a reduced plant integrates along a path it could compute in one go.
 Calling each of them on each tick costs microseconds the interpreter cannot
 make cheaper, and it is the whole cost of a surrogate run.
 
-Two optional :class:`~pytest_cpsprop.system.Component` methods let the
-scheduler step over such stretches exactly instead:
+A component opts in by deriving from one of two classes here, and the
+scheduler then steps over such stretches exactly instead:
 
-``forecast(t, inputs)`` (a *flowing* component: a plant, an integrator)
+:class:`Flowing` ``.forecast(t, inputs)`` (a plant, an integrator)
     the outputs of the next ``len(t)`` steps in one call, given the inputs
     each step would see, plus a ``commit(m)`` that moves the component to its
     state after the first ``m`` of them;
-``quiet(t, inputs)`` (a *discrete* component: a mode machine, a latch)
+:class:`Discrete` ``.quiet(t, inputs)`` (a mode machine, a latch)
     how many of the next steps would write nothing and change no state.
 
 A stretch holds the discrete components' outputs: the flowing components
@@ -25,25 +25,29 @@ component stepped, so events keep the scheduler's own semantics. Nothing is
 approximated here: a run that skips ahead records the same trace as one that
 steps every tick, provided each component's ``forecast`` and ``quiet`` agree
 with its ``step`` (``tests/test_skipping.py`` checks the example's against
-their ``step``; ``run(..., skip_ahead=False)`` is the reference).
+their ``step``; the plain :class:`~pytest_cpsprop.schedule.Schedule` run is the
+reference).
 
-Only single-rate runs sampled every tick skip ahead, and only when every
-component offers one of the two methods; anything else is stepped as before.
-Only surrogate runs skip by default: the full model, the arbiter of every
-verdict, steps every tick. ``verify`` runs a configuration both ways; the
-plugin calls it on the configuration that decides each test's verdict.
+The core scheduler (``schedule.py``) knows nothing of this: :class:`Skipper`
+wraps a Schedule and runs it skipping ahead where it can. Only single-rate
+runs sampled every tick skip ahead, and only when every component opted in;
+anything else is stepped as before. Only surrogate runs skip: the full model,
+the arbiter of every verdict, steps every tick. :meth:`Skipper.verify` runs a
+configuration both ways; the plugin calls it on the configuration that
+decides each test's verdict.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
+from .component import Component, Trace
 from .errors import SimulationError
+from .schedule import Run, Schedule
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
-
-    from .system import Component
 
 
 class Forecast(NamedTuple):
@@ -59,11 +63,33 @@ class Forecast(NamedTuple):
     commit: Callable[[int], None]
 
 
-def offers(c: "Component", method: str) -> bool:
-    """Whether ``c``'s class overrides the Component method ``method``."""
-    from .system import Component
+class Flowing(Component):
+    """A component whose steps can be forecast: a plant, an integrator."""
 
-    return getattr(type(c), method) is not getattr(Component, method)
+    def forecast(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]
+                 ) -> Forecast | None:
+        """The outputs of the next ``len(t)`` steps at once, without changing state.
+
+        ``t`` holds the step times and ``inputs`` one value per step of each
+        signal in ``reads``. Return a :class:`Forecast` (every signal in
+        ``writes`` as an array, and a ``commit(m)`` that applies the first
+        ``m`` steps), or None to be stepped instead. It must agree with
+        :meth:`step`.
+        """
+        return None
+
+
+class Discrete(Component):
+    """A component that idles on most ticks: a mode machine, a latch, a monitor."""
+
+    def quiet(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]) -> int:
+        """How many of the next ``len(t)`` steps would write nothing and change
+        no state, given one value per step of each signal in ``reads``.
+
+        It must agree with :meth:`step`; when in doubt, return fewer steps
+        (0 is always right: the tick is then stepped).
+        """
+        return 0
 
 
 class Planner:
@@ -77,7 +103,7 @@ class Planner:
     """
 
     def __init__(self, ordered: Sequence["Component"], base: float,
-                 flows: list["Component"], events: list["Component"]) -> None:
+                 flows: list[Flowing], events: list[Discrete]) -> None:
         self.base = base
         self.flows = flows
         self.current: "Component | None" = None   # the component being asked, for errors
@@ -99,8 +125,8 @@ class Planner:
     def for_run(cls, ordered: Sequence["Component"], base: float) -> "Planner | None":
         """A planner, or None when some component offers neither method or the
         flowing components feed each other in a cycle."""
-        flows = [c for c in ordered if offers(c, "forecast")]
-        events = [c for c in ordered if c not in flows and offers(c, "quiet")]
+        flows = [c for c in ordered if isinstance(c, Flowing)]
+        events = [c for c in ordered if isinstance(c, Discrete) and c not in flows]
         if len(flows) + len(events) < len(ordered):
             return None
         order = _flow_order(flows)
@@ -199,7 +225,7 @@ class Planner:
         if live is not None and live.offset:
             live.forecast.commit(live.offset)
 
-    def _quiet(self, c: "Component", t: "np.ndarray", bus: Mapping[str, float],
+    def _quiet(self, c: Discrete, t: "np.ndarray", bus: Mapping[str, float],
                outputs: Mapping[str, "np.ndarray"]) -> int:
         self.current = c
         q = c.quiet(t, self._inputs(c, len(t), bus, outputs))
@@ -268,42 +294,126 @@ class _Live:
 RTOL, ATOL = 1e-9, 1e-12
 
 
-def verify(schedule: Any, config: Mapping[str, Any], seconds: float, fidelity: str) -> str | None:
-    """Run ``config`` skipping ahead and stepped; say where they part, if they do.
+class Skipper:
+    """A Schedule that skips ahead over quiet stretches where it can.
 
-    Returns None when the schedule does not skip or the two traces agree (to
-    ``RTOL``/``ATOL``), else a message naming the first signal that differs,
-    when, and the component that writes it.
+    :meth:`run` has the Schedule's signature; it steps every tick when this
+    schedule cannot skip (several rates, a sample less often than every tick,
+    or a component that did not opt in).
     """
-    import numpy as np
 
-    if schedule.planner is None:
-        return None
-    skipped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=True)
-    stepped = schedule.run(config, seconds=seconds, fidelity=fidelity, skip_ahead=False)
-    first: tuple[int, str] | None = None
-    for name, a in skipped.signals.items():
-        b = stepped.signals[name]
-        bad = np.flatnonzero(~np.isclose(a, b, rtol=RTOL, atol=ATOL, equal_nan=True))
-        if len(bad) and (first is None or bad[0] < first[0]):
-            first = (int(bad[0]), name)
-    if first is None:
-        return None
-    i, name = first
-    writer = next(c.label for c in schedule.ordered if name in c.writes)
-    return (f"skipping ahead changed the {fidelity} run: {name!r} (written by {writer!r}) "
-            f"is {float(skipped.signals[name][i])!r} where stepping every tick gives "
-            f"{float(stepped.signals[name][i])!r}, at t={i * skipped.period:.4f} s; the forecast() "
-            f"or quiet() of {writer!r} or of a component it reads does not agree with "
-            f"its step()")
+    def __init__(self, schedule: Schedule) -> None:
+        self.schedule = schedule
+
+    @functools.cached_property
+    def planner(self) -> Planner | None:
+        """The skipping plan, or None when this schedule cannot skip ahead."""
+        s = self.schedule
+        return Planner.for_run(s.ordered, s.base) if s.period == 1 else None
+
+    def run(self, config: Mapping[str, Any], *, seconds: float, fidelity: str,
+            timeout: float | None = None, record: Sequence[str] | None = None) -> Trace:
+        if self.planner is None:
+            return self.schedule.run(config, seconds=seconds, fidelity=fidelity,
+                                     timeout=timeout, record=record)
+        return SkippingRun(self.schedule, config, seconds, fidelity, timeout, record,
+                           self.planner).go()
+
+    def verify(self, config: Mapping[str, Any], seconds: float, fidelity: str) -> str | None:
+        """Run ``config`` skipping ahead and stepped; say where they part, if they do.
+
+        Returns None when the schedule does not skip or the two traces agree
+        (to ``RTOL``/``ATOL``), else a message naming the first signal that
+        differs, when, and the component that writes it.
+        """
+        import numpy as np
+
+        if self.planner is None:
+            return None
+        skipped = self.run(config, seconds=seconds, fidelity=fidelity)
+        stepped = self.schedule.run(config, seconds=seconds, fidelity=fidelity)
+        first: tuple[int, str] | None = None
+        for name, a in skipped.signals.items():
+            b = stepped.signals[name]
+            bad = np.flatnonzero(~np.isclose(a, b, rtol=RTOL, atol=ATOL, equal_nan=True))
+            if len(bad) and (first is None or bad[0] < first[0]):
+                first = (int(bad[0]), name)
+        if first is None:
+            return None
+        i, name = first
+        writer = next(c.label for c in self.schedule.ordered if name in c.writes)
+        return (f"skipping ahead changed the {fidelity} run: {name!r} (written by "
+                f"{writer!r}) is {float(skipped.signals[name][i])!r} where stepping every "
+                f"tick gives {float(stepped.signals[name][i])!r}, at "
+                f"t={i * skipped.period:.4f} s; the forecast() or quiet() of {writer!r} or "
+                f"of a component it reads does not agree with its step()")
 
 
-def _flow_order(flows: list["Component"]) -> list["Component"] | None:
+class SkippingRun(Run):
+    """A single-rate run that steps over quiet stretches at once.
+
+    A stretch ends at a tick where something discrete happens; that tick
+    runs as an ordinary one. When no stretch can start, ordinary ticks run in
+    bursts that double in length, so that a busy phase (a canopy opening, a
+    transient) does not pay for a failed forecast on every tick.
+    """
+
+    def __init__(self, schedule: Schedule, config: Mapping[str, Any], seconds: float,
+                 fidelity: str, timeout: float | None, record: Sequence[str] | None,
+                 planner: Planner) -> None:
+        super().__init__(schedule, config, seconds, fidelity, timeout, record)
+        self.planner = planner
+
+    def loop(self, first: int) -> None:
+        import numpy as np
+
+        planner = self.planner
+        base, bus, due, sample = self.s.base, self.bus, self.s.table[0], self.sample
+        names, rows, n_ticks = self.names, self.rows, self.n_ticks
+        update, append = bus.update, rows.append
+        tick, burst, t = first, 1, first / base
+        current: Component | None = None
+        planner.begin()
+        try:
+            while tick < n_ticks:
+                current = None
+                m, outputs = planner.stretch(tick, n_ticks - tick, bus)
+                if m:
+                    self.flush()
+                    for name, values in outputs.items():
+                        bus[name] = float(values[-1])
+                    columns = [outputs[name] if name in outputs else np.full(m, bus[name])
+                               for name in names]
+                    self.chunks.append(np.column_stack(columns) if columns
+                                       else np.empty((m, 0)))
+                    tick += m
+                    burst = 1
+                else:
+                    burst = min(2 * burst, int(base))
+                end = min(tick + (1 if m else burst), n_ticks)
+                while tick < end:
+                    t = tick / base
+                    if planner.idle:
+                        for current, step in due:  # noqa: B007 (named in faults)
+                            out = step(t, bus)
+                            if out:
+                                update(out)
+                    else:
+                        planner.tick(t, due, bus)
+                    append(sample(bus))
+                    tick += 1
+                self.check_clock(t)
+            planner.finish()
+        except Exception as exc:
+            self.fault(exc, current or planner.current, t)
+
+
+def _flow_order(flows: list[Flowing]) -> list[Flowing] | None:
     """Flowing components ordered so that each comes after those it reads."""
     writer = {s: c for c in flows for s in c.writes}
     deps = {c: {writer[s] for s in c.reads if s in writer and writer[s] is not c}
             for c in flows}
-    order: list["Component"] = []
+    order: list[Flowing] = []
     while deps:
         ready = [c for c in flows if c in deps and not deps[c] - set(order)]
         if not ready:

@@ -19,10 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from .component import Component, execution_order
 from .errors import PropertyError
+from .stl import Property, as_property
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .system import Component, System
+    from .system import System
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,7 @@ class Slice:
     property_text: str
     property_signals: tuple[str, ...]
     property_params: tuple[str, ...]
-    components: tuple["Component", ...]       # what the surrogate runs
+    components: tuple[Component, ...]       # what the surrogate runs
     kept: tuple[str, ...]                      # full-model names of what is kept
     dropped: tuple[str, ...]                   # full-model names not run
     stand_ins: dict[str, str]                  # full name -> stand-in name used
@@ -61,10 +63,8 @@ class Slice:
         return "\n".join(rows)
 
 
-def compute_slice(system: "System", spec: Any) -> Slice:
+def compute_slice(system: System, spec: str | Property) -> Slice:
     """The slice of ``system`` for ``spec`` (STL text or a parsed Property)."""
-    from .stl import as_property
-
     prop = as_property(spec)
     writers = {s: c for c in system.components for s in c.writes}
     space_names = set(system.space.names)
@@ -79,8 +79,6 @@ def compute_slice(system: "System", spec: Any) -> Slice:
         use_full |= demoted
 
     run = [chosen[c.label] for c in system.components if c.label in chosen]
-    from .system import execution_order
-
     execution_order(run)  # stand-ins may close a loop the full model did not have
     kept = tuple(c.label for c in system.components if c.label in chosen)
     dropped = tuple(c.label for c in system.components if c.label not in chosen)

@@ -25,19 +25,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
+from .outcomes import EntryKind, EntryStatus
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover (Windows: atomic replace still keeps files whole)
+    fcntl = None  # type: ignore[assignment]
 from .results import plain
 
 VERSION = 1
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
-
-# Entry kinds.
-CONFIRMED = "confirmed"          # violated on the surrogate and on the full model
-MISMATCH = "mismatch"            # violated on the surrogate, not on the full model
-SURROGATE_ONLY = "surrogate_only"  # violated on the surrogate, full model not run
-MISSED = "missed"                # full model violated where the surrogate did not
-CRASH = "crash"                  # the simulation raised
-INTERRUPTED = "interrupted"      # best configuration when a search was interrupted
-FULL_FAULT = "full_fault"        # the full model crashed or timed out on it
 
 
 @dataclass
@@ -130,18 +127,19 @@ def _recovered(path: Path) -> Path:
     return path.with_name(path.stem + ".recovered.yaml")
 
 
-def new_entry(prop: str, config: Mapping[str, Any], kind: str, *,
+def new_entry(prop: str, config: Mapping[str, Any], kind: EntryKind | str, *,
               surrogate: float | None = None, full: str | None = None,
               full_robustness: float | None = None, reason: str = "") -> dict[str, Any]:
+    """A store entry for a newly found counterexample, as plain values."""
     stamp = now()
-    entry = {
+    entry: dict[str, Any] = {
         "key": entry_key(prop, config),
         "property": prop,
-        "kind": kind,
-        "status": "failing",
+        "kind": EntryKind(kind).value,
+        "status": EntryStatus.FAILING.value,
         "config": plain(dict(config)),
         "surrogate_robustness": _num(surrogate),
-        "full_verdict": full,
+        "full_verdict": None if full is None else str(full),
         "full_robustness": _num(full_robustness),
         "found": stamp,
     }
@@ -214,9 +212,7 @@ def _locked(directory: Path) -> Iterator[None]:
     who commit their store. Where flock is unavailable (Windows), atomic
     replace still keeps every file whole.
     """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover
+    if fcntl is None:  # pragma: no cover
         yield
         return
     fd = os.open(directory, os.O_RDONLY)

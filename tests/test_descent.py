@@ -6,13 +6,9 @@ import random
 import pytest
 from hypothesis import given, settings
 
-from pytest_cpsprop import Component, Float, Space, System
-from pytest_cpsprop.check import Checker
+from pytest_cpsprop import Component, Float, Space, System, prepare
 from pytest_cpsprop.descent import Budget, descend, numeric, simplify
-from pytest_cpsprop.marker import StlSpec
-from pytest_cpsprop.options import Settings
 from pytest_cpsprop.search import Search
-from pytest_cpsprop.store import Store
 
 CENTER, WIDTH = 7.3291, 0.02  # a band of 0.2 % of the gain's range
 
@@ -36,14 +32,13 @@ def checker(tmp_path):
     system = System([Resonance()], Space([Float("gain", 0.0, 10.0, default=1.0),
                                           Float("load", 0.0, 1.0, default=0.5)]),
                     duration=1.0, sample_rate=10.0)
-    return Checker(nodeid="t", spec=StlSpec("always(clearance > 0)", "s"), system=system,
-                   settings=Settings(store=tmp_path), store=Store(tmp_path))
+    return prepare(system, "always(clearance > 0)")
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_a_narrow_band_is_found_by_descent_within_a_few_dozen_examples(tmp_path, seed):
     ch = checker(tmp_path)
-    search = Search(space=ch.system.space, free=ch.slice.params, evaluate=ch.judge_surrogate,
+    search = Search(space=ch.system.space, free=ch.slice.params, evaluate=ch.judge,
                     seed=seed, max_examples=300)
     out = search.falsify()
     assert out.counterexample is not None
@@ -59,7 +54,7 @@ def test_flat_robustness_makes_descent_give_up_after_one_gradient(tmp_path):
     space = ch.system.space
 
     def flat(config):
-        return ch.oracle.judge(ch.run_surrogate({**config, "gain": 1.0}))
+        return ch.judge({**config, "gain": 1.0})
 
     budget = Budget(100)
     assert descend(space, ["load"], space.defaults(), flat(space.defaults()).robustness,
@@ -71,9 +66,9 @@ def test_simplify_keeps_the_violation_and_rounds(tmp_path):
     ch = checker(tmp_path)
     space = ch.system.space
     config = {"gain": CENTER + 0.001234, "load": 0.8765}
-    j = ch.judge_surrogate(config)
+    j = ch.judge(config)
     assert j.violated
-    best, best_j = simplify(space, ("gain", "load"), config, j, ch.judge_surrogate,
+    best, best_j = simplify(space, ("gain", "load"), config, j, ch.judge,
                             Budget(50))
     assert best_j.violated and best["load"] == 0.5
     assert len(repr(best["gain"])) <= len(repr(config["gain"]))

@@ -4,7 +4,9 @@ A fixed sample of configurations (seeded: boundary-biased, uniform, and the
 deployment band's edges approached from both sides) is judged on the slice
 (VerticalFlight, ReducedModes, battery, emergency, parachute) and on the full
 PyBullet stack, with the same compiled property. Every verdict must agree,
-for the flawed and the patched controller alike.
+for the flawed and the patched controller alike. The default run judges a
+deterministic subset (every 6th configuration, 9 of the 52); the whole
+sample is marked ``exhaustive`` (``pytest -m exhaustive``).
 """
 
 from __future__ import annotations
@@ -13,13 +15,12 @@ import random
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
 
 from drone.model import build_system  # noqa: E402
-from pytest_cpsprop.check import Checker  # noqa: E402
-from pytest_cpsprop.marker import StlSpec  # noqa: E402
-from pytest_cpsprop.options import Settings  # noqa: E402
-from pytest_cpsprop.store import Store  # noqa: E402
+from pytest_cpsprop import prepare  # noqa: E402
 
 PHI = ("always((battery < battery_critical and altitude > 1.0) "
        "implies eventually[0:2](deployed > 0.5))")
@@ -27,10 +28,7 @@ EDGE = 1.0  # m: how far inside/outside the band the edge cases sit
 
 
 def checker(tmp_path, patched=None):
-    settings = Settings(store=tmp_path, full_timeout=120.0)
-    return Checker(nodeid="agreement", spec=StlSpec(PHI, "drone"),
-                   system=build_system(patched=patched), settings=settings,
-                   store=Store(tmp_path))
+    return prepare(build_system(patched=patched), PHI, full_timeout=120.0)
 
 
 def sample(space, n_random=40, seed=2026):
@@ -50,29 +48,49 @@ def sample(space, n_random=40, seed=2026):
     return configs
 
 
-def test_surrogate_and_full_model_agree_on_a_fixed_sample(tmp_path):
-    ch = checker(tmp_path)
-    configs = sample(ch.system.space)
-    assert len(configs) >= 50
+#: The default test's subset of the sample: every EVERY-th configuration.
+EVERY = 6
+
+
+def judge_agreement(ch, configs) -> int:
+    """Both verdicts on each configuration: they agree, and every violation is
+    a flawed controller outside its deployment band. Returns the violations."""
     rows = []
     for c in configs:
-        s = ch.judge_surrogate(c)
-        f = ch.oracle.judge(ch.run_full(c))
+        s = ch.judge(c)
+        f = ch.judge(c, "full")
         rows.append((s.violated, f.violated, s.robustness, f.robustness, c))
     disagreements = [r for r in rows if r[0] != r[1]]
     assert not disagreements, "\n".join(
         f"surrogate {r[2]:.4g} vs full {r[3]:.4g} at {r[4]}" for r in disagreements)
-    # The sample must exercise both verdicts, or agreement means little.
-    violated = sum(r[1] for r in rows)
-    assert 5 <= violated <= len(rows) - 5, violated
     # Every violation is a flawed controller outside its deployment band.
     for _, f_v, _, _, c in rows:
         if f_v:
             assert c["patched"] is False
             assert not c["min_deploy_alt"] <= c["cruise_alt"] <= c["max_deploy_alt"]
+    return sum(r[1] for r in rows)
+
+
+def test_surrogate_and_full_model_agree_on_a_subset_of_the_sample(tmp_path):
+    ch = checker(tmp_path)
+    configs = sample(ch.system.space)[::EVERY]
+    assert len(configs) >= 9
+    violated = judge_agreement(ch, configs)
+    # The subset must exercise both verdicts, or agreement means little.
+    assert 1 <= violated <= len(configs) - 1, violated
+
+
+@pytest.mark.exhaustive
+def test_surrogate_and_full_model_agree_on_a_fixed_sample(tmp_path):
+    ch = checker(tmp_path)
+    configs = sample(ch.system.space)
+    assert len(configs) >= 50
+    violated = judge_agreement(ch, configs)
+    # The sample must exercise both verdicts, or agreement means little.
+    assert 5 <= violated <= len(configs) - 5, violated
 
 
 def test_patched_controller_never_violates_on_the_sample(tmp_path):
     ch = checker(tmp_path, patched=True)
     for c in sample(ch.system.space, n_random=10, seed=7):
-        assert not ch.judge_surrogate(c).violated
+        assert not ch.judge(c).violated

@@ -30,7 +30,8 @@ from drone.parachute import ParachuteRelease  # noqa: E402
 from drone.reduced import (ReducedModes, VerticalFlight, closed_loop_poles,  # noqa: E402
                            linearized_channel, plant_coefficients, reduced_vertical_model)
 from pytest_cpsprop.reduction import StateSpace  # noqa: E402
-from pytest_cpsprop.system import run  # noqa: E402
+from pytest_cpsprop.schedule import Schedule  # noqa: E402
+from pytest_cpsprop.skipping import Skipper  # noqa: E402
 
 RATE = 48.0
 
@@ -43,7 +44,10 @@ PAPER_BAND = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
 
 
 def simulate(components, config, seconds, fidelity="full"):
-    return run(components, config, seconds=seconds, sample_rate=RATE, fidelity=fidelity)
+    """One run; a surrogate skips ahead where its components opted in, as in a check."""
+    schedule = Schedule(components, RATE)
+    runner = Skipper(schedule) if fidelity == "surrogate" else schedule
+    return runner.run(config, seconds=seconds, fidelity=fidelity)
 
 
 def reduced_components():

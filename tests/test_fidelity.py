@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from pytest_cpsprop import simulate
 from pytest_cpsprop.errors import ReductionError, SpaceError
 from pytest_cpsprop.fidelity import fidelity
 from pytest_cpsprop.reduction import compare_traces
@@ -35,8 +36,8 @@ def test_it_is_the_comparison_of_the_two_simulations():
     system = tank_system()
     config = {"setpoint": 9.0, "gain": 0.3}
     report = fidelity(system, config, LEVEL, signals=["level", "inflow"])
-    full = system.simulate(config, fidelity="full", spec=LEVEL)
-    surrogate = system.simulate(config, fidelity="surrogate", spec=LEVEL)
+    full = simulate(system, config, fidelity="full", property=LEVEL)
+    surrogate = simulate(system, config, fidelity="surrogate", property=LEVEL)
     expected = compare_traces(full.signals, surrogate.signals, ["level", "inflow"],
                               system.period)
     assert report.signals == expected.signals

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pytest_cpsprop import Component, Float, Space, System
+from pytest_cpsprop import Component, Float, Space, System, simulate
 from pytest_cpsprop.errors import SimulationError
 from pytest_cpsprop.oracle import Oracle
 from pytest_cpsprop.stl import parse
@@ -39,7 +39,7 @@ SPEC = "always(request > 0.5 implies eventually[0:2](answer > 0.5))"
 def test_the_run_covers_the_future_horizon_past_the_mission():
     s = system()
     assert s.run_length(SPEC) == pytest.approx(DURATION + 2.0 + 0.1)
-    trace = s.simulate({"lag": 1.0}, spec=SPEC)
+    trace = simulate(s, {"lag": 1.0}, property=SPEC)
     assert len(trace) * trace.period >= DURATION + 2.0
 
 
@@ -47,15 +47,15 @@ def test_an_answer_after_the_mission_end_still_counts():
     s = system()
     prop = parse(SPEC).bounded(s.duration)
     oracle = Oracle(prop, s.period, ())
-    assert not oracle.judge(s.simulate({"lag": 1.0}, spec=SPEC)).violated
+    assert not oracle.judge(simulate(s, {"lag": 1.0}, property=SPEC)).violated
     # ...and a late answer beyond the bound is a real violation.
-    assert oracle.judge(s.simulate({"lag": 3.0}, spec=SPEC)).violated
+    assert oracle.judge(simulate(s, {"lag": 3.0}, property=SPEC)).violated
 
 
 def test_judging_only_the_mission_would_have_been_wrong():
     """The same trace cut at the mission end violates: the extension matters."""
     s = system()
-    trace = s.simulate({"lag": 1.0}, seconds=DURATION)
+    trace = simulate(s, {"lag": 1.0}, seconds=DURATION)
     assert Oracle(parse(SPEC), s.period, ()).judge(trace).violated
 
 
@@ -69,4 +69,4 @@ def test_a_step_that_writes_an_undeclared_signal_is_caught():
 
     s = System([Sloppy()], Space([Float("k", 0, 1)]), duration=1.0)
     with pytest.raises(SimulationError, match=r"returned \['y'\], which it does not declare"):
-        s.simulate({})
+        simulate(s, {})

@@ -47,15 +47,7 @@ def test_every_public_name_resolves():
         assert getattr(pytest_cpsprop, name) is not None, name
 
 
-def test_the_pipeline_imported_before_a_search_is_every_module_of_it():
-    """Hypothesis draws some numbers from literals of the modules loaded when
-    it runs, so the session loads the whole pipeline first (the same search
-    serially and on xdist workers); a new module must be in that list."""
-    from pathlib import Path
-
+def test_every_exported_name_is_listed_once():
     import pytest_cpsprop
-    from pytest_cpsprop import session
 
-    loaded_with_the_plugin = {"__init__", "plugin", "session", "options", "marker", "errors"}
-    modules = {p.stem for p in Path(pytest_cpsprop.__file__).parent.glob("*.py")}
-    assert set(session._PIPELINE) == modules - loaded_with_the_plugin
+    assert sorted(pytest_cpsprop.__all__) == sorted({*pytest_cpsprop._EXPORTS, "__version__"})

@@ -18,7 +18,13 @@ import pytest
 
 from pytest_cpsprop import Component
 from pytest_cpsprop.errors import SimulationTimeout
-from pytest_cpsprop.system import execution_order, run
+from pytest_cpsprop.component import execution_order
+from pytest_cpsprop.schedule import Schedule
+
+
+def run(components, config, *, seconds, sample_rate, fidelity, timeout=None):
+    return Schedule(components, sample_rate).run(config, seconds=seconds, fidelity=fidelity,
+                                                 timeout=timeout)
 
 
 class Logged(Component):

@@ -19,15 +19,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pytest_cpsprop import Component
+from pytest_cpsprop import Component, Float, Space, System, prepare
 from pytest_cpsprop.errors import SimulationError, SimulationTimeout
-from pytest_cpsprop.skipping import Forecast, Planner, verify
-from pytest_cpsprop.system import Schedule, run
+from pytest_cpsprop.schedule import Schedule
+from pytest_cpsprop.skipping import Discrete, Flowing, Forecast, Planner, Skipper
 
 RATE = 20.0
 
 
-class Room(Component):
+def run(components, config, *, seconds, sample_rate, fidelity, timeout=None):
+    """One run that skips ahead where it can."""
+    return Skipper(Schedule(components, sample_rate)).run(
+        config, seconds=seconds, fidelity=fidelity, timeout=timeout)
+
+
+class Room(Flowing):
     """A room that cools towards 10 degrees and warms while the heater is on."""
 
     name = "room"
@@ -64,7 +70,7 @@ class Room(Component):
         return Forecast({"temp": np.array(temps)}, commit)
 
 
-class Thermostat(Component):
+class Thermostat(Discrete):
     """Bang-bang: heater on below ``low``, off above ``high``."""
 
     name = "thermostat"
@@ -96,7 +102,7 @@ class Thermostat(Component):
         return int(hits[0]) if len(hits) else len(t)
 
 
-class Log(Component):
+class Log(Discrete):
     """Notes the first time the room is cold, writes nothing then (an internal
     event, like the example's withheld release), and beeps every 2 s."""
 
@@ -143,9 +149,9 @@ CONFIGS = [dict(temp0=t0, low=lo, high=hi, cold=cold)
 
 
 def both(components, config, seconds=30.0):
-    schedule = Schedule(components, RATE)
+    schedule = Skipper(Schedule(components, RATE))
     skipped = schedule.run(config, seconds=seconds, fidelity="surrogate")
-    stepped = schedule.run(config, seconds=seconds, fidelity="surrogate", skip_ahead=False)
+    stepped = schedule.schedule.run(config, seconds=seconds, fidelity="surrogate")
     return skipped, stepped
 
 
@@ -160,9 +166,9 @@ def test_skipping_run_is_the_stepped_run(config):
 
 def test_skipping_run_steps_only_where_something_happens():
     comps = thermostat_system()
-    schedule = Schedule(comps, RATE)
+    schedule = Skipper(Schedule(comps, RATE))
     assert schedule.planner is not None
-    schedule.run(CONFIGS[0], seconds=30.0, fidelity="surrogate", skip_ahead=False)
+    schedule.schedule.run(CONFIGS[0], seconds=30.0, fidelity="surrogate")
     stepped_calls = comps[1].steps
     trace = schedule.run(CONFIGS[0], seconds=30.0, fidelity="surrogate")
     switches = int(np.count_nonzero(np.diff(trace.signals["heater"])))
@@ -177,9 +183,13 @@ def test_skipping_run_steps_only_where_something_happens():
 def test_a_full_run_steps_every_tick_even_when_it_could_skip():
     """The full model is the arbiter: it runs the plain definition."""
     comps = thermostat_system()
-    Schedule(comps, RATE).run(CONFIGS[0], seconds=30.0, fidelity="full")
+    space = Space([Float("temp0", 0.0, 30.0), Float("low", 0.0, 30.0),
+                   Float("high", 0.0, 30.0), Float("cold", 0.0, 30.0)])
+    harness = prepare(System(comps, space, duration=30.0 - 1 / RATE), "always(temp < 99)")
+    assert harness.seconds == 30.0   # the mission and one sample: 600 ticks
+    harness.run(CONFIGS[0], "full")
     assert comps[1].steps == 600
-    Schedule(comps, RATE).run(CONFIGS[0], seconds=30.0, fidelity="surrogate")
+    harness.run(CONFIGS[0], "surrogate")
     assert comps[1].steps < 600
 
 
@@ -192,7 +202,7 @@ def test_an_event_that_changes_no_signal_keeps_the_forecast():
     assert np.array_equal(skipped.signals["temp"], stepped.signals["temp"])
     assert np.array_equal(skipped.signals["beep"], stepped.signals["beep"])
     comps[0].forecasts = 0
-    Schedule(comps, RATE).run(config, seconds=10.0, fidelity="surrogate")
+    run(comps, config, seconds=10.0, sample_rate=RATE, fidelity="surrogate")
     assert comps[1].first_cold == pytest.approx(3.4)   # the 69th cooling step
     assert comps[0].forecasts == 1
 
@@ -206,16 +216,16 @@ def test_surrogate_of_the_example_skips_exactly():
     spec = ("always((battery < battery_critical and altitude > 1.0) implies "
             "eventually[0:2](deployed > 0.5))")
     system = build_system()
-    schedule = Schedule(system.slice(spec).components, system.sample_rate)
+    schedule = Skipper(Schedule(system.slice(spec).components, system.sample_rate))
     assert schedule.planner is not None
-    assert Schedule(system.components, system.sample_rate).planner is None  # PyBullet
+    assert Skipper(Schedule(system.components, system.sample_rate)).planner is None
     rng = random.Random(7)
     released = 0
     for _ in range(40):
         config = system.space.complete(system.space.sample(rng, boundary=0.3))
         skipped = schedule.run(config, seconds=system.run_length(spec), fidelity="surrogate")
-        stepped = schedule.run(config, seconds=system.run_length(spec), fidelity="surrogate",
-                               skip_ahead=False)
+        stepped = schedule.schedule.run(config, seconds=system.run_length(spec),
+                                        fidelity="surrogate")
         for name in stepped.signals:
             assert np.array_equal(skipped.signals[name], stepped.signals[name]), (name, config)
         released += bool(skipped.signals["deployed"].max() > 0.5)
@@ -223,15 +233,16 @@ def test_surrogate_of_the_example_skips_exactly():
 
 
 def test_schedules_that_cannot_skip_are_stepped():
-    class Plain(Thermostat):
-        quiet = Component.quiet   # offers neither method
+    class Plain(Component):   # the thermostat, not opted in to skipping
+        name, reads, writes, params, rate = "thermostat", ("temp",), ("heater",), (), RATE
+        reset, step = Thermostat.reset, Thermostat.step
 
-    assert Schedule([Room(), Plain(), Log()], RATE).planner is None
+    assert Skipper(Schedule([Room(), Plain(), Log()], RATE)).planner is None
 
     class Slow(Log):
         rate = RATE / 2
 
-    assert Schedule([Room(), Thermostat(), Slow()], RATE).planner is None
+    assert Skipper(Schedule([Room(), Thermostat(), Slow()], RATE)).planner is None
     skipped, stepped = both([Room(), Thermostat(), Slow()], CONFIGS[0])
     assert np.array_equal(skipped.signals["temp"], stepped.signals["temp"])
 
@@ -314,18 +325,19 @@ class Deaf(Thermostat):
 
 
 def test_verify_names_where_a_wrong_quiet_changes_the_run():
-    schedule = Schedule([Room(), Deaf(), Log()], RATE)
-    problem = verify(schedule, CONFIGS[0], 30.0, "surrogate")
+    schedule = Skipper(Schedule([Room(), Deaf(), Log()], RATE))
+    problem = schedule.verify(CONFIGS[0], 30.0, "surrogate")
     assert problem is not None
     assert problem.startswith("skipping ahead changed the surrogate run: ")
     assert "'heater' (written by 'thermostat')" in problem
-    assert verify(Schedule(thermostat_system(), RATE), CONFIGS[0], 30.0, "surrogate") is None
+    assert Skipper(Schedule(thermostat_system(), RATE)).verify(CONFIGS[0], 30.0,
+                                                                "surrogate") is None
 
 
 def test_oracle_verdict_from_the_body_equals_the_whole_property():
     from pytest_cpsprop.oracle import Oracle
     from pytest_cpsprop.stl import as_property
-    from pytest_cpsprop.system import Trace
+    from pytest_cpsprop.component import Trace
 
     rng = np.random.default_rng(3)
     for text in ("always(x < 0.8)", "always[0.5:2](x > -0.5 implies eventually[0:0.3](y > 0))",
@@ -345,7 +357,7 @@ def test_oracle_verdict_from_the_body_equals_the_whole_property():
 #: a run stepped every tick), and ``Deaf`` lies about being quiet
 ROOMSYS = textwrap.dedent('''
     import numpy as np
-    from pytest_cpsprop import Component, Float, Forecast, Space, System
+    from pytest_cpsprop import Component, Discrete, Float, Flowing, Forecast, Space, System
 
     RUNS = []   # one entry per run of the stand-in: how often it forecast
 
@@ -360,7 +372,7 @@ ROOMSYS = textwrap.dedent('''
         def step(self, t, bus):
             self.temp = self._next(self.temp, bus["heater"]); return {"temp": self.temp}
 
-    class ReducedRoom(Room):
+    class ReducedRoom(Room, Flowing):
         name = "reduced_room"
         def reset(self, config):
             RUNS.append(0); return super().reset(config)
@@ -373,7 +385,7 @@ ROOMSYS = textwrap.dedent('''
                 self.temp = temps[m - 1]
             return Forecast({"temp": np.array(temps)}, commit)
 
-    class Thermostat(Component):
+    class Thermostat(Discrete):
         name = "thermostat"; reads = ("temp",); writes = ("heater",); params = ("low",)
         rate = 20.0
         def reset(self, config):

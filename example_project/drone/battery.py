@@ -29,8 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from pytest_cpsprop.skipping import Forecast
-from pytest_cpsprop.system import Component
+from pytest_cpsprop.skipping import Flowing, Forecast
 
 from . import constants as K
 
@@ -81,7 +80,7 @@ def resting_voltage(soc: float) -> float:
     return (v0 + dv * (soc - s0) / ds) * K.CELLS
 
 
-class BatteryMonitor(Component):
+class BatteryMonitor(Flowing):
     """Energy counting from thrust; SoC, terminal voltage and a low warning.
 
     The charge only moves by a small amount per step, so the segment of the

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pytest_cpsprop.system import Component
+from pytest_cpsprop.skipping import Discrete
 
 from . import constants as K
 
@@ -37,7 +37,7 @@ BLOCKED = "BLOCKED"
 RELEASED = "RELEASED"
 
 
-class EmergencyController(Component):
+class EmergencyController(Discrete):
     """Critical-battery parachute release, flawed or patched."""
 
     name = "emergency"

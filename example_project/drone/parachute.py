@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pytest_cpsprop.system import Component
+from pytest_cpsprop.skipping import Discrete
 
 from . import constants as K
 
@@ -24,7 +24,7 @@ from . import constants as K
 _TIME_TOL = 1e-9
 
 
-class ParachuteRelease(Component):
+class ParachuteRelease(Discrete):
     """Delayed, latched release and a linear canopy opening."""
 
     name = "parachute"

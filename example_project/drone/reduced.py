@@ -167,8 +167,7 @@ import numpy as np
 
 from pytest_cpsprop.errors import ReductionError
 from pytest_cpsprop.reduction import StateSpace, linearize, residualize
-from pytest_cpsprop.skipping import Forecast
-from pytest_cpsprop.system import Component
+from pytest_cpsprop.skipping import Discrete, Flowing, Forecast
 
 from . import constants as K
 from .airframe import wind_vector
@@ -308,7 +307,7 @@ def horizontal_stride(h: float = CONTROL_DT) -> int:
 
 
 # -- the stand-ins ----------------------------------------------------------------
-class VerticalFlight(Component):
+class VerticalFlight(Flowing):
     """Reduced flight: altitude, climb rate and the thrust of flying the patrol.
 
     The vertical closed loop of the derivation above, plus the horizontal
@@ -546,7 +545,7 @@ def _fall(state: tuple[float, ...], canopy: float,
 _WEIGHT = K.MASS * K.GRAVITY
 
 
-class ReducedModes(Component):
+class ReducedModes(Discrete):
     """The mode machine on Q_phi = {GOTO, PARACHUTE}.
 
     Starts airborne in GOTO holding ``cruise_alt``; ``chute_cmd`` switches to

@@ -1,0 +1,106 @@
+"""The plugin's pipeline as plain functions, for programs, notebooks and benchmarks.
+
+A marked test and :func:`check` compute the same thing: both build a
+:class:`~pytest_cpsprop.pipeline.CheckRequest` and hand it to
+:func:`~pytest_cpsprop.pipeline.run_check`. The plugin only adds what pytest
+brings: options and markers resolved into the request, results carried to
+the xdist controller, which alone writes the store.
+
+* :func:`prepare` compiles one property for one system (its slice, oracle and
+  schedules) once, for judging many configurations;
+* :func:`judge` judges one configuration on one fidelity;
+* :func:`simulate` runs one configuration and returns its trace;
+* :func:`check` runs the whole pipeline and returns a ``CpsResult``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+from .pipeline import Checked, CheckRequest, Progress, run_check
+from .component import Trace
+from .harness import Harness, Judged
+from .outcomes import Fidelity
+from .results import CpsResult
+from .schedule import Schedule
+from .stl import Property
+from .store import Store
+from .system import System
+
+__all__ = ["CheckRequest", "Checked", "check", "judge", "prepare", "run_check", "simulate"]
+
+
+def prepare(system: System, property: str | Property, *, stl_backend: str = "auto",
+            full_timeout: float | None = None) -> Harness:
+    """``property`` compiled for ``system``: call ``.judged_run(config, fidelity)``
+    (or :func:`judge`'s keywords) on it for each configuration."""
+    return Harness(system, property, stl_backend=stl_backend, full_timeout=full_timeout)
+
+
+def judge(system: System, property: str | Property, config: Mapping[str, Any], *,
+          fidelity: str = "surrogate", trace: bool = False, stl_backend: str = "auto",
+          full_timeout: float | None = None) -> Judged:
+    """The judgement of ``config`` on one fidelity: ``.verdict`` (``satisfied``
+    or ``violated``), ``.robustness``, ``.first_violation_s``, and with
+    ``trace=True`` the run's ``.trace`` (every signal recorded).
+
+    To judge many configurations, :func:`prepare` once and call
+    ``judged_run`` on the result: the property is then compiled once.
+    """
+    harness = prepare(system, property, stl_backend=stl_backend, full_timeout=full_timeout)
+    return harness.judged_run(config, fidelity, keep_trace=trace)
+
+
+def simulate(system: System, config: Mapping[str, Any], *, fidelity: str = "full",
+             property: str | Property | None = None, seconds: float | None = None,
+             timeout: float | None = None) -> Trace:
+    """One run of ``config``, every signal recorded.
+
+    The full model runs every component; the surrogate runs the slice of
+    ``property`` (which it needs). ``seconds`` defaults to the mission
+    duration, or with a property to the run length that judging it needs.
+    """
+    if property is None:
+        if fidelity != Fidelity.FULL:
+            raise ValueError("a surrogate run needs the property it is reduced for")
+        schedule = Schedule(system.components, float(system.sample_rate or 0.0))
+        return schedule.run(system.space.complete(config),
+                            seconds=system.duration if seconds is None else seconds,
+                            fidelity=Fidelity.FULL, timeout=timeout)
+    harness = prepare(system, property, full_timeout=timeout)
+    if seconds is not None:
+        harness.seconds = seconds
+    return harness.run(config, fidelity, everything=True)
+
+
+def check(system: System, property: str | Property, *, max_examples: int = 100,
+          seed: int = 0, escalate: bool = True, store: Store | str | Path | None = None,
+          conformance: int = 0, campaign: int | None = None, full_timeout: float = 300.0,
+          stl_backend: str = "auto", artifacts: str | Path | None = None,
+          name: str | None = None, nodeid: str | None = None,
+          progress: Progress | None = None) -> CpsResult:
+    """Check ``property`` of ``system`` as a marked test would, without pytest.
+
+    With ``store`` (a directory or a Store), stored counterexamples of
+    ``nodeid`` are replayed first and what this check finds is recorded
+    there. ``nodeid`` names the check in the store and seeds its search
+    (default: ``name``, else the property's text). ``conformance=N`` runs
+    the ``--cps-full`` conformance sample of N configurations when the search
+    finds nothing. Raises the :class:`~pytest_cpsprop.errors.CpsError` of a
+    check that could not be done (bad input, a crashing simulator), after
+    recording its configuration as a crash entry.
+    """
+    text = property if isinstance(property, str) else property.text
+    request = CheckRequest(
+        nodeid=nodeid or name or text, formula=text, system=system, name=name,
+        budget=max_examples, seed=seed, conformance=conformance, campaign=campaign,
+        skip_full=None if escalate else "escalate=False", full_timeout=full_timeout,
+        stl_backend=stl_backend, artifacts=None if artifacts is None else Path(artifacts))
+    where = Store(Path(store)) if isinstance(store, (str, Path)) else store
+    checked = run_check(request, where, progress)
+    if where is not None and checked.entries:
+        where.record(request.nodeid, checked.entries)
+    if checked.error is not None:
+        raise checked.error
+    return checked.result

@@ -1,0 +1,138 @@
+"""What a component is, what one run records, and the order components step in.
+
+A cyber-physical system is described as the real controller code and the
+plant, split into components that declare what they read, what they write
+and which configuration parameters they use. Those declarations are all the
+plugin knows of a component: the slice (``slicing.py``) is computed from
+them, and the scheduler (``schedule.py``) steps components in the order
+:func:`execution_order` derives from them.
+
+Only the standard library is imported at load time (numpy when a trace's
+times are asked for), so that describing a System in a conftest stays cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+from .errors import SystemDefinitionError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
+
+class Component:
+    """One piece of the system: a controller, an estimator, a plant.
+
+    Subclasses set the class attributes and implement :meth:`step` (and
+    usually :meth:`reset`):
+
+    ``reads`` / ``writes``
+        Names of the bus signals the component reads and writes. The slice is
+        computed from these, so they must be complete.
+    ``params``
+        Configuration parameters the component uses (names in the Space).
+    ``rate``
+        Step rate in Hz. Every rate in a system divides the fastest one.
+    ``state``
+        Names of the component's internal state variables; only used to report
+        the state dimension of a slice.
+    ``feedthrough``
+        True when the outputs of a step depend on the inputs of the same step
+        (a controller). A plant integrates its inputs and writes its new state,
+        which readers see on their next step: set ``feedthrough = False``; that
+        is what breaks a control loop's cycle.
+    """
+
+    name: str = ""
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+    params: tuple[str, ...] = ()
+    rate: float = 48.0
+    state: tuple[str, ...] = ()
+    feedthrough: bool = True
+
+    def reset(self, config: Mapping[str, Any]) -> Mapping[str, float] | None:
+        """Prepare a run for ``config``; return initial values of ``writes``."""
+        return None
+
+    def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
+        """Advance one step of ``1 / rate`` seconds at time ``t``.
+
+        Read inputs from ``bus``; return a mapping of (some of) ``writes``.
+        """
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release resources held by the component (a physics client, files)."""
+
+    # -- helpers the scheduler relies on ---------------------------------
+    @property
+    def label(self) -> str:
+        return self.name or type(self).__name__
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.label!r}>"
+
+
+@dataclass
+class Trace:
+    """Sampled signals of one run, at a fixed period, plus the run's facts."""
+
+    period: float
+    signals: dict[str, "np.ndarray"]
+    config: dict[str, Any]
+    fidelity: str
+    components: tuple[str, ...]
+    seconds: float = 0.0
+
+    @property
+    def times(self) -> "np.ndarray":
+        import numpy as np
+
+        n = len(next(iter(self.signals.values()))) if self.signals else 0
+        return np.arange(n) * self.period
+
+    def __len__(self) -> int:
+        return len(next(iter(self.signals.values()))) if self.signals else 0
+
+
+def execution_order(components: Sequence[Component]) -> list[Component]:
+    """Order components so that each runs after the feedthrough writers it reads.
+
+    Edges out of a non-feedthrough component (a plant) are dropped: its readers
+    see the value of its previous step, which is how a closed loop is causal.
+    A cycle that remains is an algebraic loop and cannot be scheduled.
+    """
+    writer = {s: c for c in components for s in c.writes}
+    deps: dict[Component, set[Component]] = {c: set() for c in components}
+    for c in components:
+        for s in c.reads:
+            w = writer.get(s)
+            if w is not None and w is not c and w.feedthrough:
+                deps[c].add(w)
+    order: list[Component] = []
+    done: set[Component] = set()
+    visiting: list[Component] = []
+
+    def visit(c: Component) -> None:
+        if c in done:
+            return
+        if c in visiting:
+            loop = visiting[visiting.index(c):] + [c]
+            raise SystemDefinitionError(
+                "algebraic loop (a cycle with no delay) through components "
+                + " -> ".join(x.label for x in loop)
+                + "; mark the component that integrates its inputs with feedthrough = False")
+        visiting.append(c)
+        for d in sorted(deps[c], key=lambda x: x.label):
+            visit(d)
+        visiting.pop()
+        done.add(c)
+        order.append(c)
+
+    for c in components:
+        visit(c)
+    return order
+

@@ -1,0 +1,126 @@
+"""One property of one system, prepared to run and judge at either fidelity.
+
+Everything that depends only on the property and the system is worked out
+once here: the parsed property and its slice, the property bounded to the
+mission, the run length, the compiled oracle, and a schedule per fidelity.
+Every stage of a check (replay, search, escalation, conformance, campaign)
+runs configurations through one :class:`Harness`, so each of them runs a
+configuration the same way, and the surrogate's time is counted in one place.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .component import Trace
+from .errors import SimulationError
+from .oracle import Judgement, Oracle
+from .outcomes import Fidelity, RunVerdict
+from .schedule import Schedule
+from .skipping import Skipper
+from .stl import Property, as_property
+from .system import System
+
+
+@dataclass
+class Judged:
+    """The judgement of one configuration on one fidelity (``pytest_cpsprop.judge``)."""
+
+    fidelity: Fidelity
+    config: dict[str, Any]
+    verdict: RunVerdict
+    robustness: float
+    first_violation_s: float | None
+    seconds: float
+    trace: Trace | None = None
+
+    @property
+    def violated(self) -> bool:
+        return self.verdict == RunVerdict.VIOLATED
+
+
+class Harness:
+    """A property compiled for a system; runs and judges configurations.
+
+    ``full_timeout`` bounds the wall time of one full-model run (the
+    scheduler checks it once a simulated second). The surrogate skips ahead
+    over quiet stretches where its components opted in (``skipping.py``);
+    the full model, the arbiter of every verdict, steps every tick.
+    """
+
+    def __init__(self, system: System, prop: str | Property, *, stl_backend: str = "auto",
+                 full_timeout: float | None = None) -> None:
+        self.system = system
+        self.property = as_property(prop)
+        self.slice = system.slice(self.property)
+        self.judged = self.property.bounded(system.duration)
+        self.seconds = system.run_length(self.property)
+        self.oracle = Oracle(self.judged, system.period, self.slice.property_params,
+                             stl_backend)
+        self.full_timeout = full_timeout
+        rate = float(system.sample_rate or 0.0)
+        self.surrogate = Skipper(Schedule(self.slice.components, rate))
+        self.full = Schedule(system.components, rate)
+        self.surrogate_seconds = 0.0   # wall time of every surrogate run judged
+
+    @property
+    def backend(self) -> str:
+        return self.oracle.backend
+
+    def complete(self, config: Mapping[str, Any]) -> dict[str, Any]:
+        """``config`` with the space's defaults filled in, checked against the space."""
+        return self.system.space.complete(config)
+
+    def run(self, config: Mapping[str, Any], fidelity: str = Fidelity.SURROGATE, *,
+            everything: bool = False) -> Trace:
+        """One run of ``config``. A surrogate run records only the property's
+        signals unless ``everything`` (artifacts, campaign margins) asks for
+        all; a full run records every signal, within ``full_timeout``."""
+        config = self.complete(config)
+        if fidelity == Fidelity.FULL:
+            return self.full.run(config, seconds=self.seconds, fidelity=Fidelity.FULL,
+                                 timeout=self.full_timeout)
+        if fidelity != Fidelity.SURROGATE:
+            raise ValueError(f"fidelity must be 'full' or 'surrogate', got {fidelity!r}")
+        record = None if everything else self.slice.property_signals
+        return self.surrogate.run(config, seconds=self.seconds, fidelity=Fidelity.SURROGATE,
+                                  record=record)
+
+    def judge(self, config: Mapping[str, Any], fidelity: str = Fidelity.SURROGATE
+              ) -> Judgement:
+        """The oracle's judgement of one run of ``config``."""
+        return self.run_judged(config, fidelity)[1]
+
+    def run_judged(self, config: Mapping[str, Any], fidelity: str = Fidelity.SURROGATE, *,
+                   everything: bool = False) -> tuple[Trace, Judgement]:
+        """One run of ``config`` and its judgement; surrogate time is counted."""
+        started = time.perf_counter()
+        try:
+            trace = self.run(config, fidelity, everything=everything)
+            return trace, self.oracle.judge(trace)
+        finally:
+            if fidelity == Fidelity.SURROGATE:
+                self.surrogate_seconds += time.perf_counter() - started
+
+    def judged_run(self, config: Mapping[str, Any], fidelity: str = Fidelity.SURROGATE, *,
+                   keep_trace: bool = False) -> Judged:
+        """One run of ``config`` judged, as the public :class:`Judged` record."""
+        started = time.perf_counter()
+        trace, j = self.run_judged(config, fidelity, everything=keep_trace)
+        return Judged(fidelity=Fidelity(fidelity), config=dict(trace.config),
+                      verdict=RunVerdict.VIOLATED if j.violated else RunVerdict.SATISFIED,
+                      robustness=j.robustness, first_violation_s=j.first_violation_s,
+                      seconds=time.perf_counter() - started,
+                      trace=trace if keep_trace else None)
+
+    def verify_skipping(self, config: Mapping[str, Any] | None) -> None:
+        """Check that the skipping surrogate reproduces a stepped run of
+        ``config``; a difference is a SimulationError naming the component."""
+        if config is None:
+            return
+        problem = self.surrogate.verify(self.complete(config), self.seconds,
+                                        Fidelity.SURROGATE)
+        if problem is not None:
+            raise SimulationError(problem, config=dict(config))

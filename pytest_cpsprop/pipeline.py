@@ -1,0 +1,261 @@
+"""Checking one property of one system: the pipeline, top to bottom.
+
+    request ─► Harness (slice, oracle, schedules)
+            ─► replay      stored counterexamples, on the surrogate   (replay.py)
+            ─► search      Hypothesis + robustness descent, shrinking  (search.py)
+               or campaign every distinct violation                    (campaign.py)
+            ─► escalate    the counterexample on the full model        (escalation.py)
+            ─► conform     --cps-full: a sample on both fidelities     (conformance.py)
+            ─► Checked     result, store entries, problems             (results.py)
+
+Each stage takes the :class:`~pytest_cpsprop.harness.Harness` and returns a
+typed record; this module only decides which stage runs next and folds what
+each returned into one :class:`~pytest_cpsprop.results.CpsResult`. It never
+writes the store: it returns the entries, and its caller records them (the
+xdist controller in a pytest run, :func:`pytest_cpsprop.pipeline` elsewhere).
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from . import conformance, evidence
+from .campaign import run_campaign
+from .errors import CpsError, SimulationError
+from .escalation import FullRun, escalate
+from .harness import Harness
+from .outcomes import EntryKind, FullVerdict, RunVerdict, entry_kind
+from .replay import replay
+from .results import CpsResult, SliceInfo, Verdict
+from .search import Search
+from .store import Store, new_entry
+from .system import System
+
+Progress = Callable[[int, float], None]
+
+
+@dataclass(frozen=True)
+class CheckRequest:
+    """Everything one check needs, resolved (a marker and the options, or the
+    keywords of :func:`pytest_cpsprop.pipeline`)."""
+
+    nodeid: str
+    formula: str
+    system: System
+    name: str | None = None
+    budget: int = 100                  # surrogate examples of the search
+    seed: int = 0                      # the run's seed; each test derives its own
+    profile: str = "default"           # "full" under --cps-full
+    conformance: int = 0               # configurations of the conformance sample
+    campaign: int | None = None        # examples of a campaign, or None
+    skip_full: str | None = None       # why the full model is not run, or None
+    full_timeout: float = 300.0
+    stl_backend: str = "auto"
+    artifacts: Path | None = None      # where counterexample files go, or None
+    campaign_root: Path | None = None  # where a campaign's table goes without artifacts
+
+    @property
+    def label(self) -> str:
+        return self.name or self.formula
+
+    @property
+    def test_seed(self) -> int:
+        return search_seed(self.seed, self.nodeid)
+
+
+@dataclass
+class Checked:
+    """What a check returns: the result, and what its caller should do with it."""
+
+    result: CpsResult
+    entries: list[dict[str, Any]] = field(default_factory=list)  # for the store
+    problems: list[str] = field(default_factory=list)            # warnings to show
+    notes: list[str] = field(default_factory=list)               # summary notes
+    error: BaseException | None = None
+    interrupted: bool = False
+
+
+def search_seed(seed: int, nodeid: str) -> int:
+    """A per-test seed that is the same in every process (unlike ``hash``)."""
+    return zlib.crc32(f"{seed}:{nodeid}".encode())
+
+
+class Pipeline:
+    """One check in progress: the harness, the result being built, the search
+    (so that an interrupt can hand over its best configuration)."""
+
+    def __init__(self, request: CheckRequest, store: Store | None,
+                 progress: Progress | None = None) -> None:
+        self.request = request
+        self.store = store
+        self.progress = progress
+        self.harness = Harness(request.system, request.formula,
+                               stl_backend=request.stl_backend,
+                               full_timeout=request.full_timeout)
+        self.search: Search | None = None
+        self.out = Checked(CpsResult(
+            nodeid=request.nodeid, formula=request.formula, name=request.name,
+            system=request.system.name, slice=SliceInfo.from_slice(self.harness.slice),
+            seed=request.seed, test_seed=request.test_seed, backend=self.harness.backend,
+            profile=request.profile, budget=request.campaign or request.budget))
+
+    def run(self) -> Checked:
+        out, res = self.out, self.out.result
+        try:
+            cex = self._replay()
+            if self.request.campaign:
+                # a campaign escalates its own violations; a failing replay it
+                # did not outdo is escalated below
+                if self._campaign():
+                    cex = None
+            elif cex is None:
+                cex = self._search()
+            if not out.interrupted:
+                self.harness.verify_skipping(cex or self.best_so_far()[0])
+            if cex is not None:
+                self._escalate(cex, interrupted=out.interrupted)
+            elif self.request.conformance > 0 and not res.violated:
+                self._conform()
+        except CpsError as exc:
+            self._failed(exc)
+        finally:
+            if res.surrogate is not None:
+                res.surrogate.seconds = self.harness.surrogate_seconds
+        return out
+
+    def best_so_far(self) -> tuple[dict[str, Any] | None, float | None]:
+        """The lowest-robustness configuration the search has seen, if any."""
+        if self.search is None or self.search.outcome.best_config is None:
+            return None, None
+        return self.search.outcome.best_config, self.search.outcome.best_robustness
+
+    # -- the stages ---------------------------------------------------------------
+    def _replay(self) -> dict[str, Any] | None:
+        if self.store is None:
+            return None
+        loaded = self.store.load(self.request.nodeid, self.request.formula)
+        self.out.problems.extend(loaded.problems)
+        found = replay(self.harness, loaded.entries, self.request.nodeid)
+        self.out.problems.extend(found.problems)
+        self.out.entries.extend(found.updates)
+        self.out.result.replays = found.replays
+        if found.verdict is not None:
+            self.out.result.surrogate = found.verdict
+        return found.failing
+
+    def _search(self) -> dict[str, Any] | None:
+        req, res = self.request, self.out.result
+        self.search = Search(space=req.system.space, free=self.harness.slice.params,
+                             evaluate=self.harness.judge, seed=req.test_seed,
+                             max_examples=req.budget, progress=self.progress)
+        found = self.search.falsify()
+        res.examples = found.examples
+        res.best_robustness = found.best_robustness if found.examples else None
+        if found.crash is not None:
+            raise found.crash
+        verdict = RunVerdict.SATISFIED if found.counterexample is None else RunVerdict.VIOLATED
+        res.surrogate = Verdict(verdict, robustness=found.robustness,
+                                first_violation_s=found.first_violation_s)
+        return found.counterexample
+
+    def _escalate(self, cex: dict[str, Any], interrupted: bool = False) -> None:
+        res = self.out.result
+        run = escalate(self.harness, cex,
+                       "interrupted (Ctrl-C)" if interrupted else self.request.skip_full)
+        res.counterexample, res.full = dict(cex), run.verdict
+        self._evidence(cex, run)
+        surrogate = res.surrogate.robustness if res.surrogate else None
+        self.out.entries.append(new_entry(
+            self.request.formula, cex, entry_kind(run.verdict.verdict), surrogate=surrogate,
+            full=run.verdict.verdict, full_robustness=run.verdict.robustness,
+            reason=run.verdict.reason))
+
+    def _conform(self) -> None:
+        req, res = self.request, self.out.result
+        configs = conformance.sample(self.harness, req.conformance, req.test_seed)
+        for config in configs:  # nightly: the skipping surrogate is checked on each
+            self.harness.verify_skipping(config)
+        found = conformance.conform(self.harness, configs)
+        res.agreement = found.agreement()
+        for row in found.missed:
+            self.out.entries.append(new_entry(
+                req.formula, row["config"], EntryKind.MISSED, surrogate=row["surrogate"],
+                full=FullVerdict.CONFIRMED, full_robustness=row["full"]))
+        violations = found.surrogate_violations
+        if violations:
+            row = violations[0]
+            res.surrogate = Verdict(RunVerdict.VIOLATED, robustness=row["surrogate"],
+                                    reason="found by the conformance sample")
+            self._escalate(row["config"])
+
+    def _campaign(self) -> bool:
+        """The campaign stage; whether it found a violation of its own."""
+        req, res, out = self.request, self.out.result, self.out
+        found = run_campaign(self.harness, formula=req.formula, runs=req.campaign or 0,
+                             seed=req.test_seed, skip_full=req.skip_full,
+                             progress=self.progress)
+        res.examples, res.distinct = found.examples, found.distinct
+        res.campaign = found.summary(list(req.system.margins))
+        out.entries.extend(found.entries)
+        out.interrupted = found.interrupted
+        root = req.artifacts or req.campaign_root
+        if root is not None:
+            self._wrote(evidence.campaign(
+                self.harness, root, req.nodeid,
+                f"{req.label}: {len(found.distinct)}/{len(found.points)} violated",
+                found.points))
+        if found.crash is not None:
+            raise found.crash
+        if found.surrogate is None:
+            if res.surrogate is None:  # a failing replay keeps its verdict
+                res.surrogate = Verdict(RunVerdict.SATISFIED,
+                                        robustness=found.best_robustness)
+            return False
+        res.surrogate, res.counterexample, res.full = \
+            found.surrogate, found.counterexample, found.full
+        if found.counterexample is not None and found.full is not None:
+            self._evidence(found.counterexample, FullRun(found.full, found.full_trace))
+        return True
+
+    # -- helpers ------------------------------------------------------------------
+    def _evidence(self, cex: dict[str, Any], run: FullRun) -> None:
+        req = self.request
+        if req.artifacts is None:
+            return
+        self._wrote(evidence.counterexample(
+            self.harness, req.artifacts, req.nodeid, f"{req.nodeid}: {req.formula}",
+            req.formula, cex, run.trace))
+
+    def _wrote(self, written: evidence.Written) -> None:
+        self.out.result.artifacts.extend(written.files)
+        self.out.notes.extend(written.notes)
+
+    def _failed(self, exc: CpsError) -> None:
+        """A check that could not be done: the error, and its configuration kept."""
+        self.out.result.error = str(exc)
+        self.out.error = exc
+        config = exc.config if isinstance(exc, SimulationError) else \
+            getattr(exc, "config", None)
+        if config:
+            self.out.entries.append(new_entry(self.request.formula, config, EntryKind.CRASH,
+                                              reason=str(exc)))
+
+
+def run_check(request: CheckRequest, store: Store | None,
+              progress: Progress | None = None) -> Checked:
+    """Check ``request``: replay (when ``store`` is given), search or campaign,
+    escalate, conform. A user's fault comes back as ``Checked.error``; on
+    Ctrl-C the best configuration seen is recorded in ``store`` at once (no
+    counterexample is ever lost), then the interrupt goes on."""
+    pipeline = Pipeline(request, store, progress)
+    try:
+        return pipeline.run()
+    except KeyboardInterrupt:
+        config, rho = pipeline.best_so_far()
+        if config is not None and store is not None:
+            store.record(request.nodeid, [new_entry(request.formula, config,
+                                                    EntryKind.INTERRUPTED, surrogate=rho)])
+        raise

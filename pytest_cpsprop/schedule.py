@@ -1,0 +1,192 @@
+"""The multi-rate scheduler: one run of a set of components, tick by tick.
+
+The base tick is the fastest component rate; a component at a slower rate
+steps every ``base / rate`` ticks and holds its outputs in between. Signals
+are sampled every ``base / sample_rate`` ticks, after the tick's steps. This
+is the one definition of what running a system means: the full model always
+runs it, and a surrogate that skips ahead (``skipping.py``) must reproduce
+it exactly.
+
+numpy is imported when a trace is assembled, not at load time.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import time as _time
+from typing import Any, Callable, Mapping, Sequence
+
+from .component import Component, Trace, execution_order
+from .errors import SimulationError, SimulationTimeout
+
+
+class Schedule:
+    """When each component steps and when the bus is sampled, worked out once.
+
+    A search runs the same slice thousands of times, so the execution order
+    and the step table of one hyper-period are computed here, once, and
+    :meth:`run` only runs.
+    """
+
+    def __init__(self, components: Sequence[Component], sample_rate: float) -> None:
+        self.ordered = execution_order(components)
+        self.sample_rate = float(sample_rate)
+        self.base = max([float(c.rate) for c in self.ordered] + [self.sample_rate])
+        strides = [round(self.base / c.rate) for c in self.ordered]
+        self.record_stride = round(self.base / self.sample_rate)
+        self.period = math.lcm(*strides, self.record_stride)
+        self.table = [[(c, c.step) for c, k in zip(self.ordered, strides) if tick % k == 0]
+                      for tick in range(self.period)]
+        self.written = sorted({s for c in self.ordered for s in c.writes})
+        self.unwritten = sorted({s for c in self.ordered for s in c.reads} - set(self.written))
+
+    def run(self, config: Mapping[str, Any], *, seconds: float, fidelity: str,
+            timeout: float | None = None, record: Sequence[str] | None = None) -> Trace:
+        """Run for ``seconds``, stepping every tick, and record the signals
+        written (all of them, or those in ``record``)."""
+        return Run(self, config, seconds, fidelity, timeout, record).go()
+
+
+class Run:
+    """One run of a Schedule: the bus, the recorded samples and the clock.
+
+    The loop is the surrogate's hot path: it keeps what it touches in local
+    variables, and a sample is one C-level ``itemgetter`` call. A subclass
+    may replace :meth:`loop` (``skipping.SkippingRun`` does) and keep the
+    rest: the checked start, the clock, fault reporting and the trace.
+    """
+
+    def __init__(self, schedule: Schedule, config: Mapping[str, Any], seconds: float,
+                 fidelity: str, timeout: float | None, record: Sequence[str] | None) -> None:
+        self.s = schedule
+        self.config = config
+        self.seconds = seconds
+        self.fidelity = fidelity
+        self.timeout = timeout
+        self.n_ticks = math.ceil(seconds * schedule.base - 1e-9)
+        wanted = None if record is None else set(record)
+        self.names = [s for s in schedule.written if wanted is None or s in wanted]
+        self.sample: Callable[[Mapping[str, float]], Any] = (
+            operator.itemgetter(*self.names) if self.names else (lambda bus: ()))
+        self.bus: dict[str, float] = dict.fromkeys(schedule.written, 0.0)
+        self.bus.update(dict.fromkeys(schedule.unwritten, 0.0))
+        self.rows: list[Any] = []    # samples of ordinary ticks, one tuple each
+        self.chunks: list[Any] = []  # samples as arrays: stretches, and rows flushed
+        self.started = _time.perf_counter()
+
+    def go(self) -> Trace:
+        try:
+            first = self.checked_start()
+            if first < self.n_ticks:
+                self.loop(first)
+        finally:
+            for c in self.s.ordered:
+                try:
+                    c.close()
+                except Exception:  # a failing cleanup must not hide the run's own error
+                    pass
+        return self.trace()
+
+    def checked_start(self) -> int:
+        """Reset, then the first hyper-period, checking that components write
+        what they declare. Returns the number of ticks run."""
+        s, bus = self.s, self.bus
+        current: Component | None = None
+        t = 0.0
+        first = min(s.period, self.n_ticks)
+        try:
+            for current in s.ordered:
+                bus.update(_checked(current, current.reset(dict(self.config)), t))
+            self.rows.append(self.sample(bus))
+            for tick in range(first):
+                t = tick / s.base
+                for current, step in s.table[tick]:
+                    bus.update(_checked(current, step(t, bus), t))
+                if (tick + 1) % s.record_stride == 0:
+                    self.rows.append(self.sample(bus))
+        except Exception as exc:
+            self.fault(exc, current, t)
+        self.check_clock(t)
+        return first
+
+    def loop(self, first: int) -> None:
+        """Every tick from ``first``: the components due at its phase step, in
+        execution order, and the bus is sampled after the ticks the sampling
+        stride asks for."""
+        s, bus, sample = self.s, self.bus, self.sample
+        base, period, table, chunk = s.base, s.period, s.table, self._chunk()
+        update, append = bus.update, self.rows.append
+        recorded = [(tick + 1) % s.record_stride == 0 for tick in range(period)]
+        current: Component | None = None
+        t = first / base
+        try:
+            for start in range(first, self.n_ticks, chunk):
+                for tick in range(start, min(start + chunk, self.n_ticks)):
+                    t = tick / base
+                    phase = tick % period
+                    for current, step in table[phase]:  # noqa: B007 (named in faults)
+                        out = step(t, bus)
+                        if out:
+                            update(out)
+                    if recorded[phase]:
+                        append(sample(bus))
+                self.check_clock(t)
+        except Exception as exc:
+            self.fault(exc, current, t)
+
+    # -- helpers -----------------------------------------------------------------
+    def _chunk(self) -> int:
+        """Ticks between looks at the wall clock: whole hyper-periods, about a
+        simulated second."""
+        period = self.s.period
+        return period * max(1, -(-int(self.s.base) // period))
+
+    def check_clock(self, t: float) -> None:
+        if self.timeout is not None and _time.perf_counter() - self.started > self.timeout:
+            raise SimulationTimeout(
+                f"{self.fidelity} run exceeded {self.timeout:g} s of wall time at "
+                f"t={t:.3f} s of {self.seconds:g} s simulated", time=t,
+                config=dict(self.config))
+
+    def fault(self, exc: BaseException, current: Component | None, t: float) -> None:
+        """Re-raise a component's exception as a SimulationError naming it."""
+        if isinstance(exc, (SimulationError, KeyboardInterrupt)):
+            raise exc
+        name = current.label if current is not None else "?"
+        raise SimulationError(
+            f"component {name!r} raised {type(exc).__name__}: {exc} at t={t:.4f} s "
+            f"({self.fidelity} run)", component=name, time=t,
+            config=dict(self.config)) from exc
+
+    def flush(self) -> None:
+        """Move the samples of ordinary ticks into one array chunk."""
+        import numpy as np
+
+        if self.rows:
+            rows = self.rows
+            self.chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(self.names)))
+            rows.clear()
+
+    def trace(self) -> Trace:
+        import numpy as np
+
+        self.flush()
+        chunks = self.chunks or [np.empty((0, len(self.names)))]
+        table = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+        columns = {s: np.ascontiguousarray(table[:, i]) for i, s in enumerate(self.names)}
+        return Trace(period=1.0 / self.s.sample_rate, signals=columns,
+                     config=dict(self.config), fidelity=self.fidelity,
+                     components=tuple(c.label for c in self.s.ordered),
+                     seconds=_time.perf_counter() - self.started)
+
+
+def _checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[str, float]:
+    if not out:
+        return {}
+    extra = set(out) - set(c.writes)
+    if extra:
+        raise SimulationError(
+            f"component {c.label!r} returned {sorted(extra)}, which it does not declare "
+            f"in writes {list(c.writes)}", component=c.label, time=t)
+    return out

@@ -1,0 +1,168 @@
+"""The package's layering: no import cycles, and deferred imports only at the
+heavy third-party boundary listed in ``pytest_cpsprop/layers.py``."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest_cpsprop
+from pytest_cpsprop.layers import HEAVY_MODULES, HEAVY_PACKAGES
+
+ROOT = Path(pytest_cpsprop.__file__).parent
+PACKAGE = "pytest_cpsprop"
+
+
+def modules() -> dict[str, Path]:
+    """Every module of the package, by dotted name."""
+    out = {}
+    for path in ROOT.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join((PACKAGE, *parts))] = path
+    return out
+
+
+def _resolve(node: ast.ImportFrom | ast.Import, here: str, is_package: bool) -> list[str]:
+    """The modules an import statement names (absolute)."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    base = here if is_package else here.rpartition(".")[0]
+    for _ in range(node.level - 1):
+        base = base.rpartition(".")[0]
+    prefix = base if node.level else ""
+    target = ".".join(p for p in (prefix, node.module or "") if p)
+    known = modules()
+    # "from . import x" names a submodule when x is one
+    names = [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in known]
+    return names or [target]
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
+        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def load_time_imports(tree: ast.Module) -> list[ast.Import | ast.ImportFrom]:
+    """Imports executed when the module loads (not those under TYPE_CHECKING,
+    not those inside functions)."""
+    found: list[ast.Import | ast.ImportFrom] = []
+
+    def visit(body: list[ast.stmt]) -> None:
+        for node in body:
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                found.append(node)
+            elif isinstance(node, ast.If) and not _is_type_checking(node):
+                visit(node.body)
+                visit(node.orelse)
+            elif isinstance(node, ast.Try):
+                visit(node.body)
+                for handler in node.handlers:
+                    visit(handler.body)
+
+    visit(tree.body)
+    return found
+
+
+def deferred_imports(tree: ast.Module) -> list[ast.Import | ast.ImportFrom]:
+    """Imports inside functions and methods."""
+    out = []
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out += [n for n in ast.walk(fn) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    return out
+
+
+def graph() -> dict[str, set[str]]:
+    known = modules()
+    edges: dict[str, set[str]] = {}
+    for name, path in known.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        targets = set()
+        for node in load_time_imports(tree):
+            for t in _resolve(node, name, path.name == "__init__.py"):
+                if t in known and t != name:
+                    targets.add(t)
+        edges[name] = targets
+    return edges
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    found, state = [], {}
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = "open"
+        for nxt in sorted(edges[node]):
+            if state.get(nxt) == "open":
+                found.append(path[path.index(nxt):] + [nxt] if nxt in path else [node, nxt])
+            elif nxt not in state:
+                visit(nxt, [*path, nxt])
+        state[node] = "done"
+
+    for node in sorted(edges):
+        if node not in state:
+            visit(node, [node])
+    return found
+
+
+def test_the_package_has_no_import_cycle():
+    edges = graph()
+    assert len(edges) > 25   # the graph really was read
+    assert "pytest_cpsprop.harness" in edges["pytest_cpsprop.pipeline"]
+    assert cycles(edges) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_deferred_imports_only_cross_the_heavy_boundary():
+    wrong = []
+    for name, path in modules().items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in deferred_imports(tree):
+            for target in _resolve(node, name, path.name == "__init__.py"):
+                root = target.split(".")[0]
+                own = target.removeprefix(PACKAGE + ".")
+                if root == PACKAGE and own in HEAVY_MODULES:
+                    continue
+                if root in HEAVY_PACKAGES:
+                    continue
+                wrong.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {target}")
+    assert wrong == []
+
+
+def test_heavy_modules_are_the_ones_that_import_a_heavy_package_at_load():
+    """The list in layers.py is true: each entry imports a heavy package at
+    load, and no other module does."""
+    heavy = set()
+    for name, path in modules().items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in load_time_imports(tree):
+            if any(t.split(".")[0] in HEAVY_PACKAGES
+                   for t in _resolve(node, name, path.name == "__init__.py")):
+                heavy.add(name.removeprefix(PACKAGE + "."))
+    assert heavy == set(HEAVY_MODULES)
+
+
+def test_loading_the_plugin_loads_every_light_module():
+    """Hypothesis draws some numbers from literals of the modules loaded when
+    it runs: the plugin loads every light module, the session the heavy ones
+    before a search, so a seed searches alike serially and on xdist."""
+    probe = ("import sys, pytest_cpsprop.plugin, pytest_cpsprop.session as s\n"
+             "before = {m for m in sys.modules if m.startswith('pytest_cpsprop')}\n"
+             "s._load_heavy_modules()\n"
+             "after = {m for m in sys.modules if m.startswith('pytest_cpsprop')}\n"
+             "print(sorted(before)); print(sorted(after - before))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    before, added = eval(out[0]), eval(out[1])   # noqa: S307 (our own probe's output)
+    everything = set(modules())
+    heavy = {f"{PACKAGE}.{m}" for m in HEAVY_MODULES}
+    assert set(before) == everything - heavy
+    assert set(added) == heavy
