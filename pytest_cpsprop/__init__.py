@@ -22,7 +22,6 @@ __version__ = "0.1.0"
 
 if TYPE_CHECKING:  # pragma: no cover
     from .api import check, judge, prepare, simulate
-    from .pipeline import Checked, CheckRequest, run_check
     from .component import Component, Trace
     from .errors import (
         CpsError,
@@ -44,6 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
     )
     from .harness import Harness, Judged
     from .outcomes import EntryKind, Fidelity, FullVerdict, Kind, ReplayStatus, RunVerdict
+    from .pipeline import Checked, CheckRequest, run_check
     from .results import CpsResult, Verdict
     from .schedule import Schedule
     from .skipping import Discrete, Flowing, Forecast

@@ -15,13 +15,14 @@ the xdist controller, which alone writes the store.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from .pipeline import Checked, CheckRequest, Progress, run_check
 from .component import Trace
 from .harness import Harness, Judged
 from .outcomes import Fidelity
+from .pipeline import Checked, CheckRequest, Progress, run_check
 from .results import CpsResult
 from .schedule import Schedule
 from .stl import Property

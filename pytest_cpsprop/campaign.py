@@ -10,8 +10,9 @@ when none is confirmed).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from .component import Trace
 from .errors import CpsError

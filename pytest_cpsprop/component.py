@@ -13,8 +13,9 @@ times are asked for), so that describing a System in a conftest stays cheap.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from .errors import SystemDefinitionError
 
@@ -81,14 +82,14 @@ class Trace:
     """Sampled signals of one run, at a fixed period, plus the run's facts."""
 
     period: float
-    signals: dict[str, "np.ndarray"]
+    signals: dict[str, np.ndarray]
     config: dict[str, Any]
     fidelity: str
     components: tuple[str, ...]
     seconds: float = 0.0
 
     @property
-    def times(self) -> "np.ndarray":
+    def times(self) -> np.ndarray:
         import numpy as np
 
         n = len(next(iter(self.signals.values()))) if self.signals else 0
@@ -120,7 +121,7 @@ def execution_order(components: Sequence[Component]) -> list[Component]:
         if c in done:
             return
         if c in visiting:
-            loop = visiting[visiting.index(c):] + [c]
+            loop = [*visiting[visiting.index(c):], c]
             raise SystemDefinitionError(
                 "algebraic loop (a cycle with no delay) through components "
                 + " -> ".join(x.label for x in loop)

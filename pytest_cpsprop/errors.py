@@ -8,9 +8,15 @@ traceback from deep inside rtamt, Hypothesis or pybullet.
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class CpsError(Exception):
     """Base class: a problem the user can fix, with a message that says how."""
+
+    #: the configuration the problem happened on, when there is one: the
+    #: plugin keeps it in the store as a crash entry
+    config: dict[str, Any] | None = None
 
 
 class PropertyError(CpsError):

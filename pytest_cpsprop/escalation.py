@@ -17,8 +17,9 @@ import contextlib
 import signal
 import threading
 import time
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping
+from typing import Any
 
 from .component import Trace
 from .errors import CpsError, SimulationError, SimulationTimeout
@@ -91,9 +92,9 @@ def _missing_module(exc: BaseException) -> str | None:
 @contextlib.contextmanager
 def _alarm(timeout: float | None) -> Iterator[None]:
     """Interrupt the block after ``timeout`` seconds where the OS allows it."""
-    usable = (timeout is not None and hasattr(signal, "setitimer")
+    usable = (hasattr(signal, "setitimer")
               and threading.current_thread() is threading.main_thread())
-    if not usable:
+    if timeout is None or not usable:
         yield
         return
 

@@ -11,8 +11,9 @@ configuration the same way, and the surrogate's time is counted in one place.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from .component import Trace
 from .errors import SimulationError

@@ -14,8 +14,9 @@ of an outermost ``always`` is negative (for other shapes, time 0).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from .errors import TraceError
 
@@ -28,10 +29,10 @@ if TYPE_CHECKING:  # pragma: no cover
 @dataclass
 class Judgement:
     robustness: float
-    signal: "np.ndarray | None"      # robustness over time of the whole property,
+    signal: np.ndarray | None      # robustness over time of the whole property,
     #                                   when it has no outermost always (else ``body``)
     first_violation_s: float | None
-    body: "np.ndarray | None" = None  # robustness of an outermost always's body
+    body: np.ndarray | None = None  # robustness of an outermost always's body
 
     @property
     def violated(self) -> bool:
@@ -55,7 +56,7 @@ class Oracle:
     def backend(self) -> str:
         return self.evaluator.backend
 
-    def columns(self, trace: "Trace") -> dict[str, Any]:
+    def columns(self, trace: Trace) -> dict[str, Any]:
         import numpy as np
 
         n = len(trace)
@@ -68,7 +69,7 @@ class Oracle:
             cols[name] = np.full(n, float(value))
         return cols
 
-    def judge(self, trace: "Trace") -> Judgement:
+    def judge(self, trace: Trace) -> Judgement:
         cols = self.columns(trace)
         _check_finite(cols, self.property.identifiers, trace)
         if self._body is None:
@@ -100,10 +101,10 @@ def _always_window(prop: Any, period: float) -> tuple[int, int | None]:
     bounds = getattr(root, "bounds", None)
     if bounds is None:
         return 0, None
-    return int(round(float(bounds.lo) / period)), int(round(float(bounds.hi) / period)) + 1
+    return round(float(bounds.lo) / period), round(float(bounds.hi) / period) + 1
 
 
-def _check_finite(cols: Mapping[str, Any], names: Sequence[str], trace: "Trace") -> None:
+def _check_finite(cols: Mapping[str, Any], names: Sequence[str], trace: Trace) -> None:
     """NaN or inf in a property signal is a fault of the simulator, never a verdict."""
     import numpy as np
 

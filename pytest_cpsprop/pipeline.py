@@ -18,13 +18,14 @@ xdist controller in a pytest run, :func:`pytest_cpsprop.pipeline` elsewhere).
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from . import conformance, evidence
 from .campaign import run_campaign
-from .errors import CpsError, SimulationError
+from .errors import CpsError
 from .escalation import FullRun, escalate
 from .harness import Harness
 from .outcomes import EntryKind, FullVerdict, RunVerdict, entry_kind
@@ -237,8 +238,7 @@ class Pipeline:
         """A check that could not be done: the error, and its configuration kept."""
         self.out.result.error = str(exc)
         self.out.error = exc
-        config = exc.config if isinstance(exc, SimulationError) else \
-            getattr(exc, "config", None)
+        config = exc.config
         if config:
             self.out.entries.append(new_entry(self.request.formula, config, EntryKind.CRASH,
                                               reason=str(exc)))

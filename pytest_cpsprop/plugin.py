@@ -13,10 +13,10 @@ import pytest
 
 from . import options, report, session
 from . import session as glue  # pytest_sessionfinish's own argument is named session
-from .pipeline import Checked
 from .errors import CpsError
 from .failures import CheckError, PropertyViolation
 from .marker import SIGNATURE, StlSpec
+from .pipeline import Checked
 
 STATE = pytest.StashKey[session.RunState]()
 SPEC = pytest.StashKey[StlSpec]()

@@ -60,7 +60,7 @@ class Verdict:
     first_violation_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return plain(asdict(self))  # type: ignore[no-any-return]
+        return plain(asdict(self))
 
 
 @dataclass
@@ -120,7 +120,7 @@ class CpsResult:
         return kind_of_violation(self.full.verdict if self.full else None)
 
     def to_dict(self) -> dict[str, Any]:
-        return plain(asdict(self))  # type: ignore[no-any-return]
+        return plain(asdict(self))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> CpsResult:

@@ -15,7 +15,8 @@ from __future__ import annotations
 import math
 import operator
 import time as _time
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from .component import Component, Trace, execution_order
 from .errors import SimulationError, SimulationTimeout
@@ -36,7 +37,8 @@ class Schedule:
         strides = [round(self.base / c.rate) for c in self.ordered]
         self.record_stride = round(self.base / self.sample_rate)
         self.period = math.lcm(*strides, self.record_stride)
-        self.table = [[(c, c.step) for c, k in zip(self.ordered, strides) if tick % k == 0]
+        pairs = list(zip(self.ordered, strides, strict=True))
+        self.table = [[(c, c.step) for c, k in pairs if tick % k == 0]
                       for tick in range(self.period)]
         self.written = sorted({s for c in self.ordered for s in c.writes})
         self.unwritten = sorted({s for c in self.ordered for s in c.reads} - set(self.written))
@@ -76,17 +78,32 @@ class Run:
         self.started = _time.perf_counter()
 
     def go(self) -> Trace:
+        failed = True
         try:
             first = self.checked_start()
             if first < self.n_ticks:
                 self.loop(first)
+            failed = False
         finally:
-            for c in self.s.ordered:
-                try:
-                    c.close()
-                except Exception:  # a failing cleanup must not hide the run's own error
-                    pass
+            self.close_all(failed)
         return self.trace()
+
+    def close_all(self, failed: bool) -> None:
+        """Close every component. A failing close() is a SimulationError naming
+        the component, except after a run that failed already: its own error
+        is the one to report, and a cleanup must not hide it."""
+        problem: tuple[Component, Exception] | None = None
+        for c in self.s.ordered:
+            try:
+                c.close()
+            except Exception as exc:
+                problem = problem or (c, exc)
+        if problem is not None and not failed:
+            who, error = problem
+            raise SimulationError(
+                f"component {who.label!r} raised {type(error).__name__} in close(): {error} "
+                f"({self.fidelity} run)", component=who.label,
+                config=dict(self.config)) from error
 
     def checked_start(self) -> int:
         """Reset, then the first hyper-period, checking that components write

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from .descent import Budget, descend_from, numeric, simplify
 from .errors import CpsError, SimulationError
@@ -179,8 +180,9 @@ class Search:
                              allowance)
         if found is None:
             return False
-        config, judgement = simplify(self.space, self.free, *found, self._observe,
-                                     Budget(max(allowance.left, 20)))
+        start, start_judgement = found
+        config, judgement = simplify(self.space, self.free, start, start_judgement,
+                                     self._observe, Budget(max(allowance.left, 20)))
         out = self.outcome
         out.counterexample = dict(config)
         out.robustness = judgement.robustness

@@ -10,8 +10,8 @@ these functions, only once a marked test is collected or run.
 from __future__ import annotations
 
 import warnings
-from importlib import import_module
 from dataclasses import dataclass, field
+from importlib import import_module
 from typing import Any
 
 import pytest
@@ -214,7 +214,7 @@ def _progress(config: pytest.Config, nodeid: str) -> _Progress | None:
 def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None) -> None:
     """Remember outcomes; on the teardown report, keep the result and store entries."""
     if rep.when == "call" or (rep.when == "setup" and rep.outcome != "passed"):
-        outcome = "xfailed" if hasattr(rep, "wasxfail") and rep.skipped else \
+        outcome: str = "xfailed" if hasattr(rep, "wasxfail") and rep.skipped else \
             rep.outcome
         if rep.when == "setup" and rep.failed:
             outcome = "error"
@@ -245,13 +245,12 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         tr.write_line("")
         for line in replays:
             tr.write_line(line)
-    campaigns = [r for r in state.results if r.campaign]
+    campaigns = [(r, r.campaign) for r in state.results if r.campaign]
     if campaigns:
         tr.write_line("")
         tr.write_line(f"{'campaign':<48} {'runs':>6} {'distinct violations':>20} "
                       f"{'rate':>7}")
-        for r in campaigns:
-            c = r.campaign
+        for r, c in campaigns:
             name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
             flag = " (interrupted)" if c["interrupted"] else ""
             tr.write_line(f"{name:<48} {c['runs']:>6} {c['violations']:>20} "

@@ -40,7 +40,8 @@ decides each test's verdict.
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from .component import Component, Trace
 from .errors import SimulationError
@@ -59,14 +60,14 @@ class Forecast(NamedTuple):
     component must be unchanged: the scheduler may throw a forecast away.
     """
 
-    outputs: Mapping[str, "np.ndarray"]
+    outputs: Mapping[str, np.ndarray]
     commit: Callable[[int], None]
 
 
 class Flowing(Component):
     """A component whose steps can be forecast: a plant, an integrator."""
 
-    def forecast(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]
+    def forecast(self, t: np.ndarray, inputs: Mapping[str, np.ndarray]
                  ) -> Forecast | None:
         """The outputs of the next ``len(t)`` steps at once, without changing state.
 
@@ -82,7 +83,7 @@ class Flowing(Component):
 class Discrete(Component):
     """A component that idles on most ticks: a mode machine, a latch, a monitor."""
 
-    def quiet(self, t: "np.ndarray", inputs: Mapping[str, "np.ndarray"]) -> int:
+    def quiet(self, t: np.ndarray, inputs: Mapping[str, np.ndarray]) -> int:
         """How many of the next ``len(t)`` steps would write nothing and change
         no state, given one value per step of each signal in ``reads``.
 
@@ -102,12 +103,12 @@ class Planner:
     shifted by one tick where the reader would see the previous value.
     """
 
-    def __init__(self, ordered: Sequence["Component"], base: float,
+    def __init__(self, ordered: Sequence[Component], base: float,
                  flows: list[Flowing], events: list[Discrete]) -> None:
         self.base = base
         self.flows = flows
-        self.current: "Component | None" = None   # the component being asked, for errors
-        self.live: dict["Component", _Live] = {}   # forecasts not yet committed
+        self.current: Component | None = None   # the component being asked, for errors
+        self.live: dict[Component, _Live] = {}   # forecasts not yet committed
         position = {c: i for i, c in enumerate(ordered)}
         writer = {s: c for c in ordered for s in c.writes}
         flowing = set(flows)
@@ -122,11 +123,11 @@ class Planner:
         self.late = [c for c in events if c not in self.early]
 
     @classmethod
-    def for_run(cls, ordered: Sequence["Component"], base: float) -> "Planner | None":
+    def for_run(cls, ordered: Sequence[Component], base: float) -> Planner | None:
         """A planner, or None when some component offers neither method or the
         flowing components feed each other in a cycle."""
         flows = [c for c in ordered if isinstance(c, Flowing)]
-        events = [c for c in ordered if isinstance(c, Discrete) and c not in flows]
+        events = [c for c in ordered if isinstance(c, Discrete) and not isinstance(c, Flowing)]
         if len(flows) + len(events) < len(ordered):
             return None
         order = _flow_order(flows)
@@ -135,7 +136,7 @@ class Planner:
         return cls(ordered, base, order, events)
 
     def stretch(self, start: int, n: int, bus: Mapping[str, float]
-                ) -> tuple[int, dict[str, "np.ndarray"]]:
+                ) -> tuple[int, dict[str, np.ndarray]]:
         """The longest quiet stretch of at most ``n`` ticks from ``start``.
 
         Returns its length ``m`` (0 when the next tick is not quiet) and the
@@ -148,30 +149,30 @@ class Planner:
         t = np.arange(start, start + n) / self.base
         outputs: dict[str, np.ndarray] = {}
         m = n
-        for c in self.early:
-            m = min(m, self._quiet(c, t, bus, outputs))
+        for d in self.early:
+            m = min(m, self._quiet(d, t, bus, outputs))
             if m <= 0:
                 return 0, {}
         t = t[:m]   # the flows need not look past a cut already known
-        fresh = {}
+        fresh: dict[Component, _Live] = {}
         forecast_all = True
-        for c in self.flows:
-            self.current = c
-            inputs = self._inputs(c, len(t), bus, outputs)
-            live = self.live.get(c)
+        for f in self.flows:
+            self.current = f
+            inputs = self._inputs(f, len(t), bus, outputs)
+            live = self.live.get(f)
             if live is not None and live.covers(inputs, len(t)):
                 outputs.update(live.ahead(len(t)))
                 continue
-            self._drop(c)
-            forecast = c.forecast(t, inputs)
+            self._drop(f)
+            forecast = f.forecast(t, inputs)
             if forecast is None:
                 forecast_all = False
                 break
-            _check_forecast(c, forecast, len(t))
-            fresh[c] = _Live(forecast, inputs)
+            _check_forecast(f, forecast, len(t))
+            fresh[f] = _Live(forecast, inputs)
             outputs.update(forecast.outputs)
-        for c in self.late if forecast_all else ():
-            m = min(m, self._quiet(c, t, bus, outputs))
+        for d in self.late if forecast_all else ():
+            m = min(m, self._quiet(d, t, bus, outputs))
             if m <= 0:
                 break
         # forecasts made hold even when no stretch starts: the ordinary ticks
@@ -184,7 +185,7 @@ class Planner:
             live.offset += m
         return m, {s: a[:m] for s, a in outputs.items()}
 
-    def tick(self, t: float, due: Sequence[tuple["Component", Any]],
+    def tick(self, t: float, due: Sequence[tuple[Component, Any]],
              bus: dict[str, float]) -> None:
         """An ordinary tick, in which a flowing component with a live forecast
         takes its next forecast values instead of stepping, as long as the
@@ -220,13 +221,13 @@ class Planner:
             self._drop(c)
         self.current = None
 
-    def _drop(self, c: "Component") -> None:
+    def _drop(self, c: Component) -> None:
         live = self.live.pop(c, None)
         if live is not None and live.offset:
             live.forecast.commit(live.offset)
 
-    def _quiet(self, c: Discrete, t: "np.ndarray", bus: Mapping[str, float],
-               outputs: Mapping[str, "np.ndarray"]) -> int:
+    def _quiet(self, c: Discrete, t: np.ndarray, bus: Mapping[str, float],
+               outputs: Mapping[str, np.ndarray]) -> int:
         self.current = c
         q = c.quiet(t, self._inputs(c, len(t), bus, outputs))
         try:
@@ -235,8 +236,8 @@ class Planner:
             raise SimulationError(f"component {c.label!r}: quiet() must return a number "
                                   f"of steps, got {q!r}", component=c.label) from None
 
-    def _inputs(self, c: "Component", n: int, bus: Mapping[str, float],
-                outputs: Mapping[str, "np.ndarray"]) -> dict[str, "np.ndarray"]:
+    def _inputs(self, c: Component, n: int, bus: Mapping[str, float],
+                outputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         import numpy as np
 
         inputs = {}
@@ -256,15 +257,15 @@ class Planner:
 class _Live:
     """A forecast in use: what it assumed, and how far the run has taken it."""
 
-    __slots__ = ("forecast", "inputs", "offset", "length")
+    __slots__ = ("forecast", "inputs", "length", "offset")
 
-    def __init__(self, forecast: Forecast, inputs: Mapping[str, "np.ndarray"]) -> None:
+    def __init__(self, forecast: Forecast, inputs: Mapping[str, np.ndarray]) -> None:
         self.forecast = forecast
         self.inputs = inputs
         self.offset = 0
         self.length = len(next(iter(forecast.outputs.values())))
 
-    def covers(self, inputs: Mapping[str, "np.ndarray"], n: int) -> bool:
+    def covers(self, inputs: Mapping[str, np.ndarray], n: int) -> bool:
         """Whether the next ``n`` steps are forecast, for these very inputs."""
         import numpy as np
 
@@ -273,7 +274,7 @@ class _Live:
             return False
         return all(np.array_equal(a, self.inputs[s][i:i + n]) for s, a in inputs.items())
 
-    def ahead(self, n: int) -> dict[str, "np.ndarray"]:
+    def ahead(self, n: int) -> dict[str, np.ndarray]:
         i = self.offset
         return {s: a[i:i + n] for s, a in self.forecast.outputs.items()}
 
@@ -424,7 +425,7 @@ def _flow_order(flows: list[Flowing]) -> list[Flowing] | None:
     return order
 
 
-def _check_forecast(c: "Component", forecast: Forecast, n: int) -> None:
+def _check_forecast(c: Component, forecast: Forecast, n: int) -> None:
     if not isinstance(forecast, Forecast):
         raise SimulationError(f"component {c.label!r}: forecast() must return a Forecast "
                               f"or None, got {type(forecast).__name__}", component=c.label)

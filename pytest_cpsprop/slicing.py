@@ -17,7 +17,7 @@ terminates after at most one pass per stand-in.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from .component import Component, execution_order
 from .errors import PropertyError
@@ -124,9 +124,9 @@ def _classify(identifiers, writers, space_names, text):
     return signals, params
 
 
-def _closure(system: "System", signals, writers, use_full: set[str]) -> dict[str, "Component"]:
+def _closure(system: System, signals, writers, use_full: set[str]) -> dict[str, Component]:
     """Backward closure from ``signals``: full name -> component to run."""
-    chosen: dict[str, "Component"] = {}
+    chosen: dict[str, Component] = {}
     pending = list(signals)
     seen: set[str] = set()
     while pending:
@@ -146,7 +146,7 @@ def _closure(system: "System", signals, writers, use_full: set[str]) -> dict[str
     return chosen
 
 
-def _stand_ins_that_fall_short(system: "System", chosen, writers, signals) -> set[str]:
+def _stand_ins_that_fall_short(system: System, chosen, writers, signals) -> set[str]:
     """Full names whose stand-in misses a signal the property or a kept component needs."""
     needed: set[str] = set(signals)
     for comp in chosen.values():
@@ -162,7 +162,7 @@ def _stand_ins_that_fall_short(system: "System", chosen, writers, signals) -> se
     return short
 
 
-def _with_order_partners(system: "System", names: set[str]) -> set[str]:
+def _with_order_partners(system: System, names: set[str]) -> set[str]:
     """Parameters tied by an ordering constraint are searched together."""
     names = set(names)
     changed = True

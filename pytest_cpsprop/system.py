@@ -15,8 +15,9 @@ load time, so describing a System in a conftest stays cheap.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from .component import Component, Trace, execution_order
 from .errors import SystemDefinitionError
@@ -88,7 +89,9 @@ class System:
 
     @property
     def period(self) -> float:
-        return 1.0 / float(self.sample_rate)
+        rate = self.sample_rate
+        assert rate is not None  # __post_init__ sets it
+        return 1.0 / float(rate)
 
     def component(self, name: str) -> Component:
         for c in self.components:
