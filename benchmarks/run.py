@@ -51,8 +51,9 @@ import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -77,10 +78,10 @@ TARGETS = {
 
 #: Sizes of the two profiles; the seeds are the same in both.
 PROFILES = {
-    "full": dict(svf_configs=30, stl_repeats=7, ttc_seeds=9, search_seeds=40,
-                 search_cap=2000, agreement_configs=200, overhead_runs=11),
-    "quick": dict(svf_configs=8, stl_repeats=3, ttc_seeds=3, search_seeds=20,
-                  search_cap=2000, agreement_configs=100, overhead_runs=5),
+    "full": {"svf_configs": 30, "stl_repeats": 7, "ttc_seeds": 9, "search_seeds": 40,
+             "search_cap": 2000, "agreement_configs": 200, "overhead_runs": 11},
+    "quick": {"svf_configs": 8, "stl_repeats": 3, "ttc_seeds": 3, "search_seeds": 20,
+              "search_cap": 2000, "agreement_configs": 100, "overhead_runs": 5},
 }
 SVF_SEED = 2031           # configurations of surrogate_vs_full
 AGREEMENT_SEED = 2032     # configurations of agreement
@@ -154,19 +155,20 @@ def preload() -> None:
     so the guided search depends on what is imported. Loading everything
     first makes each section's figures the same with or without ``--only``.
     """
+    import contextlib
     import importlib
     import pkgutil
 
     import pytest_cpsprop
 
     for info in pkgutil.iter_modules(pytest_cpsprop.__path__):
-        try:
+        # an optional extra (matplotlib...) may be missing
+        with contextlib.suppress(ImportError):
             importlib.import_module(f"pytest_cpsprop.{info.name}")
-        except ImportError:  # an optional extra (matplotlib...) is missing
-            pass
-    import drone.model  # noqa: F401
     import planted  # noqa: F401
     import stl_eval  # noqa: F401
+
+    import drone.model  # noqa: F401
 
 
 def local_float_constants(low: float, high: float) -> dict[str, Any] | None:
@@ -224,21 +226,21 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
     warm_f, _ = _timed(lambda: ch.judge(configs[0], "full"))
     rows = []
     for c in configs:
-        ts, s = _timed(lambda: ch.judge(c))
+        ts, s = _timed(lambda c=c: ch.judge(c))
         trace = ch.run(c)
-        tj, _ = _timed(lambda: ch.oracle.judge(trace))
-        tf, f = _timed(lambda: ch.judge(c, "full"))
+        tj, _ = _timed(lambda trace=trace: ch.oracle.judge(trace))
+        tf, f = _timed(lambda c=c: ch.judge(c, "full"))
         rows.append({"surrogate_s": ts, "surrogate_judge_s": tj, "full_s": tf,
                      "surrogate_robustness": s.robustness, "full_robustness": f.robustness})
     # The same surrogate runs again, one after the other, as a search runs them:
     # no PyBullet run in between to evict the caches.
-    for row, c in zip(rows, configs):
-        row["surrogate_back_to_back_s"], _ = _timed(lambda: ch.judge(c))
+    for row, c in zip(rows, configs, strict=True):
+        row["surrogate_back_to_back_s"], _ = _timed(lambda c=c: ch.judge(c))
     # ... and stepped every tick, what skipping ahead saves (judging excluded)
     schedule = ch.surrogate.schedule   # the same slice, without skipping ahead
-    for row, c in zip(rows, configs):
+    for row, c in zip(rows, configs, strict=True):
         complete = space.complete(c)
-        row["surrogate_stepped_s"], _ = _timed(lambda: schedule.run(
+        row["surrogate_stepped_s"], _ = _timed(lambda complete=complete: schedule.run(
             complete, seconds=ch.seconds, fidelity="surrogate",
             record=ch.slice.property_signals))
     sur = _median([r["surrogate_s"] for r in rows])
@@ -295,7 +297,7 @@ def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
         store = store_root / f"ttc-{seed}"       # empty: nothing to replay
         store.mkdir(parents=True, exist_ok=True)
         system = drone(False)
-        seconds, res = _timed(lambda: run_check(
+        seconds, res = _timed(lambda system=system, store=store, seed=seed: run_check(
             system, PHI, store, nodeid=FLAWED_NODEID, seed=seed,
             max_examples=FLAWED_MAX_EXAMPLES, name="phi (flawed)"))
         full = res.full
@@ -435,8 +437,8 @@ def _agreement_rows(configs: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def agreement(n_configs: int, workers: int) -> dict[str, Any]:
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     space = drone(None).space
     rng = random.Random(AGREEMENT_SEED)
@@ -500,8 +502,8 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
     # That plugin imports hypothesis at every terminal summary, which makes
     # the common baseline several times the cost of pytest itself.
     lean = ["-p", "no:hypothesispytest"]
-    commands = {"with": base, "without": base + ["-p", "no:cpsprop"],
-                "lean_with": base + lean, "lean_without": base + lean + ["-p", "no:cpsprop"]}
+    commands = {"with": base, "without": [*base, "-p", "no:cpsprop"],
+                "lean_with": [*base, *lean], "lean_without": [*base, *lean, "-p", "no:cpsprop"]}
 
     def once(cmd):
         started = time.perf_counter()

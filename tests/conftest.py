@@ -6,19 +6,17 @@ made of the toy tank system in ``toy_plant.py`` plus a test file.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
-
-import pytest
 
 # pytester's in-process runs drop the modules first imported inside them; numpy
 # refuses to be imported twice in one process, so the heavy dependencies are
 # imported here, once, for the whole suite. (Import hygiene of the plugin
 # itself is tested in subprocesses.)
-import warnings  # noqa: E402
-
-import hypothesis  # noqa: F401,E402
-import numpy  # noqa: F401,E402
-import yaml  # noqa: F401,E402
+import hypothesis  # noqa: F401
+import numpy  # noqa: F401
+import pytest
+import yaml  # noqa: F401
 
 with warnings.catch_warnings():  # antlr4's runtime imports the deprecated typing.io
     warnings.simplefilter("ignore", DeprecationWarning)

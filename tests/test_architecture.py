@@ -98,7 +98,7 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
         state[node] = "open"
         for nxt in sorted(edges[node]):
             if state.get(nxt) == "open":
-                found.append(path[path.index(nxt):] + [nxt] if nxt in path else [node, nxt])
+                found.append([*path[path.index(nxt):], nxt] if nxt in path else [node, nxt])
             elif nxt not in state:
                 visit(nxt, [*path, nxt])
         state[node] = "done"
@@ -161,7 +161,7 @@ def test_loading_the_plugin_loads_every_light_module():
              "print(sorted(before)); print(sorted(after - before))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          check=True).stdout.splitlines()
-    before, added = eval(out[0]), eval(out[1])   # noqa: S307 (our own probe's output)
+    before, added = eval(out[0]), eval(out[1])   # our own probe's output
     everything = set(modules())
     heavy = {f"{PACKAGE}.{m}" for m in HEAVY_MODULES}
     assert set(before) == everything - heavy

@@ -19,8 +19,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
 
-from drone.model import build_system  # noqa: E402
-from pytest_cpsprop import prepare  # noqa: E402
+from drone.model import build_system
+from pytest_cpsprop import prepare
 
 PHI = ("always((battery < battery_critical and altitude > 1.0) "
        "implies eventually[0:2](deployed > 0.5))")

@@ -20,18 +20,24 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
 
-from drone import constants as K  # noqa: E402
-from drone.airframe import URDF_PATH, Airframe  # noqa: E402
-from drone.battery import BatteryMonitor, electrical_power, pack_energy  # noqa: E402
-from drone.emergency import BLOCKED, RELEASED, EmergencyController  # noqa: E402
-from drone.flight import patrol_waypoints  # noqa: E402
-from drone.model import build_system, full_components, ground_config  # noqa: E402
-from drone.parachute import ParachuteRelease  # noqa: E402
-from drone.reduced import (ReducedModes, VerticalFlight, closed_loop_poles,  # noqa: E402
-                           linearized_channel, plant_coefficients, reduced_vertical_model)
-from pytest_cpsprop.reduction import StateSpace  # noqa: E402
-from pytest_cpsprop.schedule import Schedule  # noqa: E402
-from pytest_cpsprop.skipping import Skipper  # noqa: E402
+from drone import constants as K
+from drone.airframe import URDF_PATH, Airframe
+from drone.battery import BatteryMonitor, electrical_power, pack_energy
+from drone.emergency import BLOCKED, RELEASED, EmergencyController
+from drone.flight import patrol_waypoints
+from drone.model import build_system, full_components, ground_config
+from drone.parachute import ParachuteRelease
+from drone.reduced import (
+    ReducedModes,
+    VerticalFlight,
+    closed_loop_poles,
+    linearized_channel,
+    plant_coefficients,
+    reduced_vertical_model,
+)
+from pytest_cpsprop.reduction import StateSpace
+from pytest_cpsprop.schedule import Schedule
+from pytest_cpsprop.skipping import Skipper
 
 RATE = 48.0
 
@@ -39,8 +45,8 @@ FULL_NAMES = ("airframe", "mission", "position_ctrl", "attitude_ctrl", "mixer",
               "battery", "emergency", "parachute", "telemetry")
 
 #: the paper's scenario: 20 m cruise, deployment band 60-80 m
-PAPER_BAND = dict(cruise_alt=20.0, min_deploy_alt=60.0, max_deploy_alt=80.0,
-                  battery_critical=0.07, battery0=0.075, waypoint_dist=50.0)
+PAPER_BAND = {"cruise_alt": 20.0, "min_deploy_alt": 60.0, "max_deploy_alt": 80.0,
+              "battery_critical": 0.07, "battery0": 0.075, "waypoint_dist": 50.0}
 
 
 def simulate(components, config, seconds, fidelity="full"):
@@ -220,20 +226,21 @@ def test_patched_controller_deploys_within_the_delay_and_descends_at_terminal_sp
 #: battery tolerances below.
 COMPARISONS = {
     # healthy: no critical battery in the mission, patrolling a 50 m square
-    "cruise": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
-                    waypoint_dist=50.0), 60.0, 0.1, 0.0004),
+    "cruise": ({"cruise_alt": 40.0, "battery0": 0.16, "battery_critical": 0.05,
+                "waypoint_dist": 50.0}, 60.0, 0.1, 0.0004),
     # healthy, the worst case for the battery: tight square, strong wind
-    "cruise_tight_windy": (dict(cruise_alt=40.0, battery0=0.16, battery_critical=0.05,
-                                waypoint_dist=10.0, wind_speed=8.0, wind_dir=120.0,
-                                capacity_mah=3000.0), 60.0, 0.1, 0.002),
+    "cruise_tight_windy": ({"cruise_alt": 40.0, "battery0": 0.16, "battery_critical": 0.05,
+                            "waypoint_dist": 10.0, "wind_speed": 8.0, "wind_dir": 120.0,
+                            "capacity_mah": 3000.0}, 60.0, 0.1, 0.002),
     # critical from the first step: the two models release at the same time,
     # so the descent itself is compared
-    "descent": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
-                     patched=True), 10.0, 0.3, 0.0005),
+    "descent": ({"cruise_alt": 30.0, "battery0": 0.07, "battery_critical": 0.07,
+                 "patched": True}, 10.0, 0.3, 0.0005),
     # the same in strong wind: both canopies also see the horizontal air speed
     # until the vehicle drifts with the wind
-    "descent_windy": (dict(cruise_alt=30.0, battery0=0.07, battery_critical=0.07,
-                           patched=True, wind_speed=8.0, wind_dir=30.0), 10.0, 0.3, 0.0005),
+    "descent_windy": ({"cruise_alt": 30.0, "battery0": 0.07, "battery_critical": 0.07,
+                       "patched": True, "wind_speed": 8.0, "wind_dir": 30.0},
+                      10.0, 0.3, 0.0005),
 }
 
 
@@ -257,10 +264,11 @@ def test_reduced_set_tracks_the_full_model(system, case):
 #: error of the mean thrust) for the reduced horizontal channel; the battery
 #: stays above critical for the minute compared
 PATROLS = {
-    "still": (dict(cruise_alt=40.0, waypoint_dist=50.0, battery0=0.16,
-                   battery_critical=0.05), 1.5, 0.005),
-    "tight_windy": (dict(cruise_alt=40.0, waypoint_dist=10.0, wind_speed=8.0,
-                         wind_dir=120.0, battery0=0.16, battery_critical=0.05), 2.5, 0.015),
+    "still": ({"cruise_alt": 40.0, "waypoint_dist": 50.0, "battery0": 0.16,
+               "battery_critical": 0.05}, 1.5, 0.005),
+    "tight_windy": ({"cruise_alt": 40.0, "waypoint_dist": 10.0, "wind_speed": 8.0,
+                     "wind_dir": 120.0, "battery0": 0.16, "battery_critical": 0.05},
+                    2.5, 0.015),
 }
 
 

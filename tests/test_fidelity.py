@@ -6,12 +6,12 @@ import subprocess
 import sys
 
 import pytest
+from toy_plant import WrongTank, tank_system
 
 from pytest_cpsprop import simulate
 from pytest_cpsprop.errors import ReductionError, SpaceError
 from pytest_cpsprop.fidelity import fidelity
 from pytest_cpsprop.reduction import compare_traces
-from toy_plant import WrongTank, tank_system
 
 LEVEL = "always(level < 10)"
 

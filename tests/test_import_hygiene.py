@@ -7,8 +7,8 @@ HEAVY = ("numpy", "hypothesis", "rtamt", "pybullet", "yaml")
 
 
 def imported_after(code: str) -> set[str]:
-    probe = (code + "\nimport sys\nprint('heavy:' + ','.join(m for m in %r if m in "
-             "sys.modules))" % (HEAVY,))
+    probe = (code + f"\nimport sys\nprint('heavy:' + ','.join(m for m in {HEAVY!r} if m in "
+             "sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          check=True).stdout
     line = [x for x in out.splitlines() if x.startswith("heavy:")][-1]
@@ -27,12 +27,12 @@ def test_describing_a_system_imports_nothing_heavy():
 
 
 def test_a_session_without_stl_tests_imports_nothing_heavy(pytester):
-    pytester.makepyfile("""
+    pytester.makepyfile(f"""
         import sys
         def test_plain():
-            heavy = [m for m in %r if m in sys.modules]
+            heavy = [m for m in {HEAVY!r} if m in sys.modules]
             assert heavy == [], heavy
-    """ % (HEAVY,))
+    """)
     # hypothesis registers its own pytest plugin, which imports hypothesis itself:
     # disable it to see only what pytest-cpsprop imports.
     result = pytester.runpytest_subprocess("-p", "no:hypothesispytest", "-p", "no:xdist",

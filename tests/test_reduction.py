@@ -235,8 +235,8 @@ def thetas(mu: np.ndarray) -> np.ndarray:
 
 
 def full_solve(terms, loads, theta, phi):
-    K = sum(t * Kq for t, Kq in zip(theta, terms))
-    F = sum(f * Ff for f, Ff in zip(phi, loads))
+    K = sum(t * Kq for t, Kq in zip(theta, terms, strict=True))
+    F = sum(f * Ff for f, Ff in zip(phi, loads, strict=True))
     return K, F, np.linalg.solve(K, F)
 
 
@@ -322,7 +322,7 @@ def test_affine_with_several_load_cases_and_without_loads(method):
     terms, _ = port_problem(rng, n, keep)
     loads = [rng.standard_normal((n, 2)) for _ in range(2)]  # two load cases per term
     theta, phi = [0.9, 1.2, 0.1, 0.7], [0.5, -1.5]
-    K, F, u = full_solve(terms, loads, theta, phi)
+    K, _, u = full_solve(terms, loads, theta, phi)
     c = AffineCondensation(terms, keep, loads, method=method).evaluate(theta, phi)
     assert c.F.shape == (3, 2) and relative(c.solve(), u) < 1e-10
     with pytest.raises(ReductionError, match="one column per load case"):

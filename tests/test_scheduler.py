@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from pytest_cpsprop import Component
-from pytest_cpsprop.errors import SimulationTimeout
 from pytest_cpsprop.component import execution_order
+from pytest_cpsprop.errors import SimulationTimeout
 from pytest_cpsprop.schedule import Schedule
 
 
@@ -64,9 +64,9 @@ def reference(comps, config, seconds, sample_rate):
     """The definition, written plainly."""
     ordered = execution_order(comps)
     base = max([c.rate for c in ordered] + [sample_rate])
-    strides = [int(round(base / c.rate)) for c in ordered]
-    record_stride = int(round(base / sample_rate))
-    n_ticks = int(math.ceil(seconds * base - 1e-9))
+    strides = [round(base / c.rate) for c in ordered]
+    record_stride = round(base / sample_rate)
+    n_ticks = math.ceil(seconds * base - 1e-9)
     names = sorted({s for c in ordered for s in c.writes})
     bus = dict.fromkeys(names, 0.0)
     for c in ordered:
@@ -74,7 +74,7 @@ def reference(comps, config, seconds, sample_rate):
     rows = [[bus[s] for s in names]]
     for tick in range(n_ticks):
         t = tick / base
-        for c, k in zip(ordered, strides):
+        for c, k in zip(ordered, strides, strict=True):
             if tick % k == 0:
                 out = c.step(t, bus)
                 if out:
@@ -107,7 +107,7 @@ def test_run_matches_the_plain_definition(case):
     assert set(trace.signals) == set(expected)
     for name, values in expected.items():
         assert np.array_equal(trace.signals[name], values), name
-    for e, a in zip(expected_comps, actual_comps):
+    for e, a in zip(expected_comps, actual_comps, strict=True):
         assert a.calls == e.calls, a.name
     assert len(trace) == len(expected["x"]) > 1
 
@@ -132,6 +132,6 @@ def test_a_slow_run_is_stopped_by_its_timeout(rates):
     comps = [Sleepy(rates[0])]
     if len(rates) > 1:
         comps.append(Logged("slow", ("x",), ("y",), rates[1]))
-    with pytest.raises(SimulationTimeout, match="exceeded 0.05 s of wall time"):
+    with pytest.raises(SimulationTimeout, match=r"exceeded 0\.05 s of wall time"):
         run(comps, {"k": 0.0}, seconds=100.0, sample_rate=rates[-1], fidelity="full",
             timeout=0.05)

@@ -143,7 +143,7 @@ def thermostat_system(*extra):
     return [Room(), Thermostat(), Log(), *extra]
 
 
-CONFIGS = [dict(temp0=t0, low=lo, high=hi, cold=cold)
+CONFIGS = [{"temp0": t0, "low": lo, "high": hi, "cold": cold}
            for t0, lo, hi, cold in [(20.0, 15.0, 18.0, 14.0), (12.0, 15.0, 30.0, 13.0),
                                     (25.0, 5.0, 8.0, 20.0), (16.0, 16.0, 16.5, 30.0)]]
 
@@ -197,7 +197,7 @@ def test_an_event_that_changes_no_signal_keeps_the_forecast():
     """The log's first cold tick and its beeps change nothing the room reads
     (it has no heater here): the room's one forecast is carried to the end."""
     comps = [Room(), Log()]
-    config = dict(temp0=20.0, cold=15.0)
+    config = {"temp0": 20.0, "cold": 15.0}
     skipped, stepped = both(comps, config, seconds=10.0)
     assert np.array_equal(skipped.signals["temp"], stepped.signals["temp"])
     assert np.array_equal(skipped.signals["beep"], stepped.signals["beep"])
@@ -312,7 +312,7 @@ def test_the_wall_clock_is_watched_while_skipping():
             time.sleep(0.05)
             return None   # never forecasts: every stretch fails, ticks run in bursts
 
-    with pytest.raises(SimulationTimeout, match="exceeded 0.2 s"):
+    with pytest.raises(SimulationTimeout, match=r"exceeded 0\.2 s"):
         run([Slow(), Thermostat(), Log()], CONFIGS[0], seconds=3600.0, sample_rate=RATE,
             fidelity="surrogate", timeout=0.2)
 
@@ -335,9 +335,9 @@ def test_verify_names_where_a_wrong_quiet_changes_the_run():
 
 
 def test_oracle_verdict_from_the_body_equals_the_whole_property():
+    from pytest_cpsprop.component import Trace
     from pytest_cpsprop.oracle import Oracle
     from pytest_cpsprop.stl import as_property
-    from pytest_cpsprop.component import Trace
 
     rng = np.random.default_rng(3)
     for text in ("always(x < 0.8)", "always[0.5:2](x > -0.5 implies eventually[0:0.3](y > 0))",

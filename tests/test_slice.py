@@ -1,10 +1,10 @@
 """The property slice (cyber reduction), computed from the System description."""
 
 import pytest
+from toy_plant import WrongTank, tank_system
 
 from pytest_cpsprop import Component, Float, Space, System
 from pytest_cpsprop.errors import PropertyError, SystemDefinitionError
-from toy_plant import WrongTank, tank_system
 
 
 def test_slice_keeps_writers_of_the_property_signals_and_takes_stand_ins():
@@ -146,7 +146,7 @@ def test_rates_must_divide_the_fastest():
 
     from toy_plant import Alarm, Controller, Tank, space
 
-    with pytest.raises(SystemDefinitionError, match="7.0 Hz"):
+    with pytest.raises(SystemDefinitionError, match=r"7\.0 Hz"):
         System([Tank(), Controller(), Alarm(), Odd()], space(), duration=1.0)
 
 

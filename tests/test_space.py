@@ -76,9 +76,9 @@ def test_malformed_yaml_is_refused_with_file_and_line(tmp_path):
 
 
 def test_unknown_type_and_keys_name_the_parameter(tmp_path):
-    with pytest.raises(SpaceError, match="parameter 'a'.*unknown type 'vector'"):
+    with pytest.raises(SpaceError, match=r"parameter 'a'.*unknown type 'vector'"):
         Space.from_dict({"parameters": {"a": {"type": "vector"}}})
-    with pytest.raises(SpaceError, match="parameter 'a'.*unexpected keyword"):
+    with pytest.raises(SpaceError, match=r"parameter 'a'.*unexpected keyword"):
         Space.from_dict({"parameters": {"a": {"type": "float", "lo": 0}}})
     with pytest.raises(SpaceError, match="unknown key"):
         Space.from_dict({"params": {}})

@@ -78,7 +78,8 @@ def test_parachute_backends_agree_on_a_long_trace():
 # --------------------------------------------------------------------------
 
 def test_identifiers_are_sorted_unique_and_include_parameters():
-    prop = stl.parse("(battery < low_battery) and (battery > 0) and eventually(zeta >= low_battery)")
+    prop = stl.parse("(battery < low_battery) and (battery > 0) "
+                     "and eventually(zeta >= low_battery)")
     assert prop.identifiers == ("battery", "low_battery", "zeta")
 
 
@@ -397,7 +398,7 @@ def test_same_signal_at_two_periods_gives_consistent_verdicts(backend):
     def judge(period):
         t = np.arange(0, 4, period)
         rob = prop.compile(period, backend).robustness({"x": (t >= 1.5).astype(float)})
-        return dict(zip(np.round(t, 6), rob))
+        return dict(zip(np.round(t, 6), rob, strict=True))
 
     coarse, fine = judge(0.1), judge(0.05)
     for time_s in (0.0, 0.4, 0.5, 0.6, 1.0, 2.0, 3.0):

@@ -1,5 +1,6 @@
 """The counterexample store: written, replayed, reported fixed, robust to damage."""
 
+import contextlib
 import json
 import multiprocessing
 
@@ -129,10 +130,8 @@ def test_writes_are_atomic_no_partial_file_on_failure(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr("os.replace", boom)
-    try:
+    with contextlib.suppress(OSError):
         store.record("t.py::a", [new_entry("p", {"x": 2}, "confirmed")])
-    except OSError:
-        pass
     assert store.path_for("t.py::a").read_text() == before
     assert not list(tmp_path.glob("*.tmp"))
 
