@@ -3,6 +3,10 @@
 Only the shape and the sanity of the figures are checked (types, positive
 times, finite ratios, rates in [0, 1]); never a timing threshold: timings
 depend on the machine, and the targets are reported, not tested.
+
+The default run checks a cheap subset of the sections (``--quick --only``,
+a few seconds); the whole ``--quick`` run (about 40 s: the agreement sample
+and the plugin-overhead subprocesses) is marked ``exhaustive``.
 """
 
 from __future__ import annotations
@@ -13,9 +17,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
             "agreement", "plugin_overhead")
+#: The default test's sections: a few seconds together, against about 40 s for
+#: all of them (agreement and plugin_overhead are the costly ones).
+CHEAP = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s")
 
 
 def positive(x) -> bool:
@@ -34,12 +43,14 @@ def check_machine(m) -> None:
         assert isinstance(m["packages"][name], str), name
 
 
-def test_quick_benchmark_writes_every_figure(tmp_path):
+def run_benchmark(tmp_path, *args: str) -> dict:
+    """``benchmarks/run.py --quick --json PATH *args``: its report, after the
+    checks that hold whatever the sections."""
     out = tmp_path / "bench.json"
     # cwd: a scratch directory, so Hypothesis's constants cache and any stray
     # file land in tmp_path and not in the repository.
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick",
-                           "--json", str(out)], cwd=tmp_path, capture_output=True,
+                           "--json", str(out), *args], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "surrogate_vs_full" in proc.stdout  # the readable summary
@@ -48,12 +59,16 @@ def test_quick_benchmark_writes_every_figure(tmp_path):
     assert report["profile"] == "quick"
     check_machine(report["machine"])
     for name in SECTIONS:
+        if name not in report:
+            continue
         section = report[name]
         check_machine(section["machine"])
         assert "seeds" in section, name
         assert positive(section["section_seconds"]), name
+    return report
 
-    s = report["surrogate_vs_full"]
+
+def check_surrogate_vs_full(s) -> None:
     assert positive(s["surrogate_s"]) and positive(s["full_s"])
     assert positive(s["ratio"]) and math.isclose(s["ratio"], s["full_s"] / s["surrogate_s"])
     assert s["target"] == 200 and isinstance(s["target_met"], bool)
@@ -62,18 +77,21 @@ def test_quick_benchmark_writes_every_figure(tmp_path):
     assert positive(b["surrogate_s"]) and math.isclose(b["ratio"], s["full_s"] / b["surrogate_s"])
     assert positive(s["stepped_s"])
 
-    s = report["stl_eval"]
+
+def check_stl_eval(s) -> None:
     assert positive(s["rtamt_s"]) and positive(s["fast_s"]) and positive(s["ratio"])
     assert finite(s["max_abs_diff"]) and s["max_abs_diff"] >= 0
 
-    s = report["time_to_confirmed_s"]
+
+def check_time_to_confirmed_s(s) -> None:
     assert len(s["seeds"]) >= 1 and len(s["runs"]) == len(s["seeds"])
     assert 0 <= s["confirmed"] <= len(s["runs"])
     assert s["median_s"] is None or positive(s["median_s"])
     assert all(positive(r["seconds"]) for r in s["runs"])
     assert s["target"] == 5 and isinstance(s["target_met"], bool)
 
-    s = report["search_vs_random"]
+
+def check_search_vs_random(s) -> None:
     assert len(s["seeds"]) >= 20
     for bug in ("parachute", "planted"):
         b = s[bug]
@@ -88,13 +106,35 @@ def test_quick_benchmark_writes_every_figure(tmp_path):
     assert 0 < s["planted"]["failure_fraction"] < 0.01
     assert s["planted"]["target"] == 0.2
 
-    s = report["agreement"]
+
+def check_agreement(s) -> None:
     assert isinstance(s["configs"], int) and isinstance(s["agree"], int)
     assert 0 <= s["agree"] <= s["configs"]
     assert s["configs"] + len(s["faults"]) >= 100
     assert 0.0 <= s["rate"] <= 1.0
     assert len(s["disagreements"]) == s["configs"] - s["agree"]
 
-    s = report["plugin_overhead"]
+
+def check_plugin_overhead(s) -> None:
     assert positive(s["with_s"]) and positive(s["without_s"]) and positive(s["ratio"])
     assert s["tests"] == 200 and s["target"] == 1.05
+
+
+CHECKS = {name: globals()[f"check_{name}"] for name in SECTIONS}
+
+
+def test_quick_benchmark_subset_writes_its_figures(tmp_path):
+    report = run_benchmark(tmp_path, "--only", *CHEAP)
+    assert report["command"].endswith("--only " + " ".join(CHEAP))
+    # exactly the sections asked for, each complete and sane
+    assert [name for name in SECTIONS if name in report] == list(CHEAP)
+    for name in CHEAP:
+        CHECKS[name](report[name])
+
+
+@pytest.mark.exhaustive
+def test_quick_benchmark_writes_every_figure(tmp_path):
+    report = run_benchmark(tmp_path)
+    for name in SECTIONS:
+        assert name in report, name
+        CHECKS[name](report[name])

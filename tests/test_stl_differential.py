@@ -15,6 +15,14 @@ against rtamt 0.4.10, see pytest_cpsprop/stl.py):
     generator only puts comparisons at the leaves of the logic.
 Length-1 traces are included: rtamt's ``evaluate`` crashes on them, and the
 rtamt backend runs rtamt's visitor directly instead (same semantics).
+
+Each test runs twice: ``[quick]`` in the default run, on a few examples, and
+``[exhaustive]`` (marker ``exhaustive``, ``pytest -m exhaustive``) on the full
+count. Both draw from the same derandomized sequence (one inner test
+function), so the quick examples are among the first of the exhaustive ones.
+The sizes are parameters rather than Hypothesis settings profiles: a profile
+is process-wide and would also change the searches of the plugin's own
+in-process pytester runs.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from pytest_cpsprop import stl
@@ -35,6 +44,14 @@ LITERALS = (-2.0, -1.5, -0.5, 0.0, 0.25, 1.0, 3.0)
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def sizes(quick: int, exhaustive: int):
+    """Parametrize ``max_examples``: ``quick`` by default, ``exhaustive`` under
+    the ``exhaustive`` marker."""
+    return pytest.mark.parametrize("max_examples", [
+        pytest.param(quick, id="quick"),
+        pytest.param(exhaustive, id="exhaustive", marks=pytest.mark.exhaustive)])
 
 
 def _seconds_text(samples: int, period: Fraction) -> str:
@@ -127,10 +144,14 @@ def _judge_both(text: str, period: Fraction, trace: dict) -> None:
                                err_msg=f"{text} at period {period}")
 
 
-@settings(max_examples=1000, **SETTINGS)
-@given(case())
-def test_numpy_matches_rtamt(example):
-    _judge_both(*example)
+@sizes(quick=75, exhaustive=1000)
+def test_numpy_matches_rtamt(max_examples):
+    @settings(max_examples=max_examples, **SETTINGS)
+    @given(case())
+    def check(example):
+        _judge_both(*example)
+
+    check()
 
 
 @st.composite
@@ -154,25 +175,37 @@ def long_case(draw):
     return text, period, trace
 
 
-@settings(max_examples=150, **SETTINGS)
-@given(long_case())
-def test_numpy_matches_rtamt_on_long_traces(example):
-    _judge_both(*example)
+@sizes(quick=40, exhaustive=150)
+def test_numpy_matches_rtamt_on_long_traces(max_examples):
+    @settings(max_examples=max_examples, **SETTINGS)
+    @given(long_case())
+    def check(example):
+        _judge_both(*example)
+
+    check()
 
 
-@settings(max_examples=150, **SETTINGS)
-@given(case(), st.integers(0, 40))
-def test_bounded_copy_matches_rtamt(example, samples):
-    text, period, trace = example
-    if period == Fraction(1, 48):
-        samples *= 3  # keep the bound a finite decimal
-    prop = stl.parse(text).bounded(samples * period)
-    assert prop.horizon() < float("inf")
-    _judge_both(prop.text, period, trace)
+@sizes(quick=40, exhaustive=150)
+def test_bounded_copy_matches_rtamt(max_examples):
+    @settings(max_examples=max_examples, **SETTINGS)
+    @given(case(), st.integers(0, 40))
+    def check(example, samples):
+        text, period, trace = example
+        if period == Fraction(1, 48):
+            samples *= 3  # keep the bound a finite decimal
+        prop = stl.parse(text).bounded(samples * period)
+        assert prop.horizon() < float("inf")
+        _judge_both(prop.text, period, trace)
+
+    check()
 
 
-@settings(max_examples=200, **SETTINGS)
-@given(case())
-def test_printed_text_parses_to_the_same_tree(example):
-    prop = stl.parse(example[0])
-    assert stl.parse(prop.to_text()).root == prop.root
+@sizes(quick=40, exhaustive=200)
+def test_printed_text_parses_to_the_same_tree(max_examples):
+    @settings(max_examples=max_examples, **SETTINGS)
+    @given(case())
+    def check(example):
+        prop = stl.parse(example[0])
+        assert stl.parse(prop.to_text()).root == prop.root
+
+    check()
