@@ -31,7 +31,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from pytest_cpsprop import stl
 
@@ -42,8 +43,8 @@ PERIODS = [(Fraction(1), 1), (Fraction(1, 2), 1), (Fraction(1, 10), 1), (Fractio
 SIGNALS = ("x", "y", "z")
 LITERALS = (-2.0, -1.5, -0.5, 0.0, 0.25, 1.0, 3.0)
 
-SETTINGS = dict(deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+SETTINGS = {"deadline": None, "derandomize": True, "database": None,
+            "suppress_health_check": [HealthCheck.too_slow, HealthCheck.data_too_large]}
 
 
 def sizes(quick: int, exhaustive: int):
