@@ -88,9 +88,31 @@ class Discrete(Component):
         no state, given one value per step of each signal in ``reads``.
 
         It must agree with :meth:`step`; when in doubt, return fewer steps
-        (0 is always right: the tick is then stepped).
+        (0 is always right: the tick is then stepped). :func:`probe` answers
+        it exactly by running :meth:`step` itself on a copy.
         """
         return 0
+
+
+def probe(c: Component, t: np.ndarray, inputs: Mapping[str, np.ndarray]) -> int:
+    """The steps of ``c`` that write nothing and change no state, found by
+    stepping a deep copy of ``c`` on the inputs ahead.
+
+    Exact by construction (it is ``step``, as written) as long as ``step``
+    depends only on its time, the signals it reads and the component's own
+    attributes; it costs one step of ``c`` alone per tick, where an
+    ordinary tick steps every component.
+    """
+    import copy
+
+    shadow = copy.deepcopy(c)
+    before = copy.deepcopy(vars(shadow))
+    names = list(inputs)
+    columns = [inputs[s].tolist() for s in names]
+    for i, (ti, *values) in enumerate(zip(t.tolist(), *columns, strict=True)):
+        if shadow.step(ti, dict(zip(names, values, strict=True))) or vars(shadow) != before:
+            return i
+    return len(t)
 
 
 class Planner:

@@ -18,7 +18,7 @@ import pytest
 
 from pytest_cpsprop import Component
 from pytest_cpsprop.component import execution_order
-from pytest_cpsprop.errors import SimulationTimeout
+from pytest_cpsprop.errors import SimulationError, SimulationTimeout
 from pytest_cpsprop.schedule import Schedule
 
 
@@ -135,3 +135,31 @@ def test_a_slow_run_is_stopped_by_its_timeout(rates):
     with pytest.raises(SimulationTimeout, match=r"exceeded 0\.05 s of wall time"):
         run(comps, {"k": 0.0}, seconds=100.0, sample_rate=rates[-1], fidelity="full",
             timeout=0.05)
+
+
+class Leaky(Component):
+    name = "leaky"
+    writes = ("x",)
+
+    def reset(self, config):
+        return {"x": 0.0}
+
+    def step(self, t, bus):
+        return None
+
+    def close(self):
+        raise OSError("handle already closed")
+
+
+def test_a_failing_close_is_an_error_naming_the_component():
+    with pytest.raises(SimulationError, match=r"'leaky' raised OSError in close\(\)"):
+        run([Leaky()], {}, seconds=1.0, sample_rate=48.0, fidelity="full")
+
+
+def test_a_failing_close_does_not_hide_the_run_s_own_error():
+    class Broken(Leaky):
+        def step(self, t, bus):
+            raise ValueError("sensor unplugged")
+
+    with pytest.raises(SimulationError, match="raised ValueError: sensor unplugged"):
+        run([Broken()], {}, seconds=1.0, sample_rate=48.0, fidelity="full")

@@ -22,7 +22,7 @@ import pytest
 from pytest_cpsprop import Component, Float, Space, System, prepare
 from pytest_cpsprop.errors import SimulationError, SimulationTimeout
 from pytest_cpsprop.schedule import Schedule
-from pytest_cpsprop.skipping import Discrete, Flowing, Forecast, Planner, Skipper
+from pytest_cpsprop.skipping import Discrete, Flowing, Forecast, Planner, Skipper, probe
 
 RATE = 20.0
 
@@ -467,3 +467,16 @@ def test_nightly_conformance_checks_the_skipping_surrogate_on_each_configuration
     '''))
     result = pytester.runpytest("-p", "no:cacheprovider", "--cps-full")
     result.assert_outcomes(passed=1)
+
+
+@pytest.mark.parametrize("temps", [np.linspace(20.0, 10.0, 90), np.full(90, 17.0)],
+                         ids=["cooling_past_cold", "steady"])
+def test_probe_agrees_with_a_hand_written_quiet(temps):
+    """probe() answers quiet() by stepping a copy: the same answer as the log's
+    own quiet(), and the component itself is left as it was."""
+    log = Log()
+    log.reset(CONFIGS[0])
+    t = (np.arange(len(temps)) + 1) / RATE
+    before = dict(vars(log))
+    assert probe(log, t, {"temp": temps}) == log.quiet(t, {"temp": temps})
+    assert vars(log) == before

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pytest_cpsprop.skipping import Discrete
+from pytest_cpsprop.skipping import Discrete, probe
 
 from . import constants as K
 
@@ -78,27 +78,19 @@ class EmergencyController(Discrete):
         return None
 
     def quiet(self, t: Any, inputs: Mapping[str, Any]) -> int:
-        """Steps before ``step`` would act: the same tests, on the inputs ahead.
-
-        It acts on a critical battery while airborne: to release, or, on the
-        flawed path outside the band, to note the first withheld release.
-        Once that is noted, only a release changes anything.
+        """Steps before ``step`` acts. Before the battery is first critical,
+        ``step`` returns at its first test whatever the altitude or the mode,
+        and once released it latches; from a critical sample on, the answer
+        is :meth:`step`'s own, run on a copy (``probe``), so the altitude gate
+        under test is never written a second time.
         """
-        n = len(t)
         if self.released:
-            return n
-        # the rest of the tests only where the battery is critical: on most
-        # stretches it never is
+            return len(t)
         critical = np.flatnonzero(~(inputs["battery"] > self.critical))
-        if not len(critical):
-            return n
-        altitude = inputs["altitude"][critical]
-        acts = altitude > K.AIRBORNE_ALT
-        acts &= np.isin(inputs["mode"][critical], K.POWERED_FLIGHT_MODES)
-        if not self.patched and self.blocked_at is not None:
-            acts &= (self.band[0] <= altitude) & (altitude <= self.band[1])
-        hits = critical[acts]
-        return int(hits[0]) if len(hits) else n
+        start = int(critical[0]) if len(critical) else len(t)
+        if start == len(t):
+            return start
+        return start + probe(self, t[start:], {s: a[start:] for s, a in inputs.items()})
 
     def _release(self, t: float) -> Mapping[str, float]:
         self.released = True
