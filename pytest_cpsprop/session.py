@@ -20,16 +20,7 @@ import pytest
 from . import __version__, fidelity, report  # noqa: F401
 from .api import Checked, CheckRequest, run_check
 from .errors import CpsError
-from .failures import (
-    FAILURES,
-    CheckError,
-    ConfirmedViolation,
-    FullModelFault,
-    MissedViolation,
-    PropertyViolation,
-    SurrogateMismatch,
-    SurrogateOnlyViolation,
-)
+from .failures import FAILURES, CheckError, PropertyViolation
 from .layers import HEAVY_MODULES
 from .marker import StlSpec, parse_marker
 from .options import Settings
@@ -39,9 +30,7 @@ from .stl import as_property
 from .store import Store
 from .system import System
 
-__all__ = ["CheckError", "ConfirmedViolation", "CpspropWarning", "FullModelFault",
-           "MissedViolation", "PropertyViolation", "RunState", "SurrogateMismatch",
-           "SurrogateOnlyViolation"]
+__all__ = ["CpspropWarning", "RunState"]
 
 
 class CpspropWarning(pytest.PytestWarning):

@@ -39,6 +39,7 @@ decides each test's verdict.
 
 from __future__ import annotations
 
+import copy
 import functools
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -103,8 +104,6 @@ def probe(c: Component, t: np.ndarray, inputs: Mapping[str, np.ndarray]) -> int:
     attributes; it costs one step of ``c`` alone per tick, where an
     ordinary tick steps every component.
     """
-    import copy
-
     shadow = copy.deepcopy(c)
     before = copy.deepcopy(vars(shadow))
     names = list(inputs)
