@@ -26,3 +26,5 @@ nav:
   - Using it in CI: ci.md
   - The paper's experiment: experiment.md
   - Benchmarks: benchmarks.md
+  - Architecture: architecture.md
+  - API: api.md
