@@ -16,7 +16,7 @@ with like; nothing here is a timed test. The sections (see
 ``stl_eval``
     rtamt against the numpy STL engine (``benchmarks/stl_eval.measure``).
 ``time_to_confirmed_s``
-    wall time of ``pytest_cpsprop.pipeline()`` on the example's flawed parachute test
+    wall time of ``pytest_cpsprop.check()`` on the example's flawed parachute test
     (search, shrink, escalation) until a confirmed counterexample.
 ``search_vs_random``
     examples to the first violation: the plugin's guided search against
@@ -321,7 +321,7 @@ def time_to_confirmed(seeds: list[int], store_root: Path) -> dict[str, Any]:
         "runs": rows,
         "max_examples": FLAWED_MAX_EXAMPLES,
         "seeds": seeds,
-        "how": "pytest_cpsprop.pipeline(build_system(patched=False), PHI, nodeid=<the "
+        "how": "pytest_cpsprop.check(build_system(patched=False), PHI, nodeid=<the "
                "example's flawed test>, seed=s) with an empty store; wall time of "
                "check() (preparing the property, search, shrink, escalation); median "
                "over the confirmed runs",
@@ -358,7 +358,7 @@ class FirstViolation:
 def guided(ch, seed: int, cap: int) -> int | None:
     from pytest_cpsprop.search import Search
 
-    counter = FirstViolation(ch.judge_surrogate)
+    counter = FirstViolation(ch.judge)
     Search(space=ch.system.space, free=ch.slice.params, evaluate=counter, seed=seed,
            max_examples=cap).falsify()
     return counter.first
@@ -475,7 +475,7 @@ def agreement(n_configs: int, workers: int) -> dict[str, Any]:
         "seeds": {"configurations": AGREEMENT_SEED},
         "how": "build_system() (patched free); space.sample(rng, boundary=0.5) for "
                "the first half, space.sample(rng) for the rest, one random.Random(seed); "
-               "surrogate verdict of judge_surrogate vs oracle.judge(run_full)",
+               "prepare(...).judge(c) vs prepare(...).judge(c, 'full')",
     }
 
 

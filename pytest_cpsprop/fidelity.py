@@ -40,9 +40,10 @@ def fidelity(system: System, config: Mapping[str, Any], spec: Any,
     the property's future horizon plus one sample). ``timeout`` bounds the
     wall time of the full-model run (a :class:`SimulationTimeout` past it).
 
-    Both runs go through :func:`pytest_cpsprop.system.run` at the system's
-    ``sample_rate``. The full model is the reference, the surrogate the
-    candidate: each error is surrogate minus full model. The report's notes
+    Both runs go through one :class:`~pytest_cpsprop.harness.Harness`, at the
+    system's ``sample_rate``, as a check runs them. The full model is the
+    reference, the surrogate the candidate: each error is surrogate minus full
+    model. The report's notes
     say what ran and how long each run took.
 
     Example::

@@ -12,7 +12,7 @@ Each stage takes the :class:`~pytest_cpsprop.harness.Harness` and returns a
 typed record; this module only decides which stage runs next and folds what
 each returned into one :class:`~pytest_cpsprop.results.CpsResult`. It never
 writes the store: it returns the entries, and its caller records them (the
-xdist controller in a pytest run, :func:`pytest_cpsprop.pipeline` elsewhere).
+xdist controller in a pytest run, :func:`pytest_cpsprop.check` elsewhere).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ Progress = Callable[[int, float], None]
 @dataclass(frozen=True)
 class CheckRequest:
     """Everything one check needs, resolved (a marker and the options, or the
-    keywords of :func:`pytest_cpsprop.pipeline`)."""
+    keywords of :func:`pytest_cpsprop.check`)."""
 
     nodeid: str
     formula: str
