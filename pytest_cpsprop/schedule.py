@@ -21,6 +21,9 @@ from typing import Any
 from .component import Component, Trace, execution_order
 from .errors import SimulationError, SimulationTimeout
 
+#: one entry of a tick's step table: the component, its step, what it may write
+Due = tuple[Component, Callable[[float, Mapping[str, float]], Any], frozenset[str]]
+
 
 class Schedule:
     """When each component steps and when the bus is sampled, worked out once.
@@ -38,8 +41,12 @@ class Schedule:
         self.record_stride = round(self.base / self.sample_rate)
         self.period = math.lcm(*strides, self.record_stride)
         pairs = list(zip(self.ordered, strides, strict=True))
-        self.table = [[(c, c.step) for c, k in pairs if tick % k == 0]
-                      for tick in range(self.period)]
+        # each entry: the component, its step, and the signals it may write
+        # (every step's output is checked against them: a misspelt key must
+        # never pass silently)
+        self.table: list[list[Due]] = [
+            [(c, c.step, frozenset(c.writes)) for c, k in pairs if tick % k == 0]
+            for tick in range(self.period)]
         self.written = sorted({s for c in self.ordered for s in c.writes})
         self.unwritten = sorted({s for c in self.ordered for s in c.reads} - set(self.written))
 
@@ -114,12 +121,12 @@ class Run:
         first = min(s.period, self.n_ticks)
         try:
             for current in s.ordered:
-                bus.update(_checked(current, current.reset(dict(self.config)), t))
+                bus.update(checked(current, current.reset(dict(self.config)), t))
             self.rows.append(self.sample(bus))
             for tick in range(first):
                 t = tick / s.base
-                for current, step in s.table[tick]:
-                    bus.update(_checked(current, step(t, bus), t))
+                for current, step, _ in s.table[tick]:
+                    bus.update(checked(current, step(t, bus), t))
                 if (tick + 1) % s.record_stride == 0:
                     self.rows.append(self.sample(bus))
         except Exception as exc:
@@ -142,9 +149,11 @@ class Run:
                 for tick in range(start, min(start + chunk, self.n_ticks)):
                     t = tick / base
                     phase = tick % period
-                    for current, step in table[phase]:  # noqa: B007 (named in faults)
+                    for current, step, writes in table[phase]:
                         out = step(t, bus)
                         if out:
+                            if not out.keys() <= writes:
+                                checked(current, out, t)
                             update(out)
                     if recorded[phase]:
                         append(sample(bus))
@@ -168,6 +177,8 @@ class Run:
 
     def fault(self, exc: BaseException, current: Component | None, t: float) -> None:
         """Re-raise a component's exception as a SimulationError naming it."""
+        if isinstance(exc, SimulationError) and exc.config is None:
+            exc.config = dict(self.config)  # so that the store keeps it as a crash
         if isinstance(exc, (SimulationError, KeyboardInterrupt)):
             raise exc
         name = current.label if current is not None else "?"
@@ -198,12 +209,14 @@ class Run:
                      seconds=_time.perf_counter() - self.started)
 
 
-def _checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[str, float]:
+def checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[str, float]:
+    """``out`` if it writes only what ``c`` declares, else a SimulationError
+    naming the component, the signals and the time."""
     if not out:
         return {}
     extra = set(out) - set(c.writes)
     if extra:
         raise SimulationError(
-            f"component {c.label!r} returned {sorted(extra)}, which it does not declare "
-            f"in writes {list(c.writes)}", component=c.label, time=t)
+            f"component {c.label!r} returned {sorted(extra)} at t={t:.4f} s, which it "
+            f"does not declare in writes {list(c.writes)}", component=c.label, time=t)
     return out

@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 from .component import Component, Trace
 from .errors import SimulationError
-from .schedule import Run, Schedule
+from .schedule import Due, Run, Schedule, checked
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -206,13 +206,13 @@ class Planner:
             live.offset += m
         return m, {s: a[:m] for s, a in outputs.items()}
 
-    def tick(self, t: float, due: Sequence[tuple[Component, Any]],
+    def tick(self, t: float, due: Sequence[Due],
              bus: dict[str, float]) -> None:
         """An ordinary tick, in which a flowing component with a live forecast
         takes its next forecast values instead of stepping, as long as the
         inputs it reads are those the forecast assumed."""
         update = bus.update
-        for c, step in due:
+        for c, step, writes in due:
             self.current = c
             live = self.live.get(c)
             if live is not None:
@@ -222,6 +222,8 @@ class Planner:
                 self._drop(c)
             out = step(t, bus)
             if out:
+                if not out.keys() <= writes:
+                    checked(c, out, t)
                 update(out)
         self.current = None
 
@@ -416,9 +418,11 @@ class SkippingRun(Run):
                 while tick < end:
                     t = tick / base
                     if planner.idle:
-                        for current, step in due:  # noqa: B007 (named in faults)
+                        for current, step, writes in due:
                             out = step(t, bus)
                             if out:
+                                if not out.keys() <= writes:
+                                    checked(current, out, t)
                                 update(out)
                     else:
                         planner.tick(t, due, bus)
