@@ -65,7 +65,8 @@ def simulate(system: System, config: Mapping[str, Any], *, fidelity: str = "full
     if property is None:
         if fidelity != Fidelity.FULL:
             raise ValueError("a surrogate run needs the property it is reduced for")
-        schedule = Schedule(system.components, float(system.sample_rate or 0.0))
+        schedule = Schedule(system.components, float(system.sample_rate or 0.0),
+                            system.pristine)
         return schedule.run(system.space.complete(config),
                             seconds=system.duration if seconds is None else seconds,
                             fidelity=Fidelity.FULL, timeout=timeout)

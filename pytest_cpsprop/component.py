@@ -13,6 +13,7 @@ times are asked for), so that describing a System in a conftest stays cheap.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -97,6 +98,36 @@ class Trace:
 
     def __len__(self) -> int:
         return len(next(iter(self.signals.values()))) if self.signals else 0
+
+
+class Pristine:
+    """Each component's attributes as they were built, put back before every run.
+
+    A run must not depend on the runs before it: a component that sets part
+    of its run state in ``__init__`` instead of ``reset`` (a latch, a
+    counter) would otherwise carry one run's end into the next, and a
+    patched controller could be reported as failing because of a run it did
+    not make. So every run starts from a deep copy of the state taken here.
+    A component whose attributes cannot be copied (an open handle) is left
+    as it is and named in ``unrestorable``.
+    """
+
+    def __init__(self, components: Sequence[Component]) -> None:
+        self.states: dict[int, dict[str, Any]] = {}
+        self.unrestorable: dict[str, str] = {}
+        for c in components:
+            try:
+                self.states[id(c)] = copy.deepcopy(vars(c))
+            except Exception as exc:  # any copy failure: leave this one as it is
+                self.unrestorable[c.label] = f"{type(exc).__name__}: {exc}"
+
+    def restore(self, components: Sequence[Component]) -> None:
+        for c in components:
+            state = self.states.get(id(c))
+            if state is not None:
+                attributes = vars(c)
+                attributes.clear()
+                attributes.update(copy.deepcopy(state))
 
 
 def execution_order(components: Sequence[Component]) -> list[Component]:

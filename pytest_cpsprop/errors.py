@@ -19,6 +19,12 @@ class CpsError(Exception):
     config: dict[str, Any] | None = None
 
 
+#: what to do about a run that depends on something else than its configuration
+RUN_STATE_ADVICE = ("a run must depend only on its configuration: seed every random source "
+                    "from it, and keep run state in reset(), not in class attributes, "
+                    "globals or files")
+
+
 class PropertyError(CpsError):
     """The STL property cannot be parsed or reads something nobody provides."""
 

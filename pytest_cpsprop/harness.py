@@ -10,13 +10,14 @@ configuration the same way, and the surrogate's time is counted in one place.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from .component import Trace
-from .errors import SimulationError
+from .errors import RUN_STATE_ADVICE, SimulationError
 from .oracle import Judgement, Oracle
 from .outcomes import Fidelity, RunVerdict
 from .schedule import Schedule
@@ -62,8 +63,8 @@ class Harness:
                              stl_backend)
         self.full_timeout = full_timeout
         rate = float(system.sample_rate or 0.0)
-        self.surrogate = Skipper(Schedule(self.slice.components, rate))
-        self.full = Schedule(system.components, rate)
+        self.surrogate = Skipper(Schedule(self.slice.components, rate, system.pristine))
+        self.full = Schedule(system.components, rate, system.pristine)
         self.surrogate_seconds = 0.0   # wall time of every surrogate run judged
 
     @property
@@ -116,6 +117,39 @@ class Harness:
                       seconds=time.perf_counter() - started,
                       trace=trace if keep_trace else None)
 
+    def check_repeatable(self, config: Mapping[str, Any], fidelity: str,
+                         first: Trace | None = None) -> None:
+        """Run ``config`` again (after ``first``, or twice) and require the same
+        trace: a verdict must not depend on the runs made before it.
+
+        Every run starts from the state the components were built with
+        (``component.Pristine``), so what is left to catch is state kept
+        elsewhere: class attributes, module globals, files. A difference is a
+        SimulationError naming the first signal that differs, its writer, and
+        the components whose attributes ended the two runs differently.
+        """
+        components = self.full.ordered if fidelity == Fidelity.FULL else \
+            self.surrogate.schedule.ordered
+        if first is None:
+            first = self.run(config, fidelity, everything=True)
+        ends = [_attributes(c) for c in components]
+        second = self.run(config, fidelity, everything=True)
+        where = _first_difference(first, second)
+        if where is None:
+            return
+        i, name = where
+        writer = next((c.label for c in components if name in c.writes), "?")
+        changed = [f"{c.label} ({', '.join(keys)})" for c, end in zip(components, ends,
+                                                                        strict=True)
+                   if (keys := _differing(end, _attributes(c)))]
+        raise SimulationError(
+            f"the {fidelity} run of this configuration is not repeatable: {name!r} "
+            f"(written by {writer!r}) is {float(first.signals[name][i])!r} in one run and "
+            f"{float(second.signals[name][i])!r} in the next, at t={i * first.period:.4f} s; "
+            f"{RUN_STATE_ADVICE}"
+            + (f"; attributes that ended the two runs differently: {'; '.join(changed)}"
+               if changed else ""), config=dict(config))
+
     def verify_skipping(self, config: Mapping[str, Any] | None) -> None:
         """Check that the skipping surrogate reproduces a stepped run of
         ``config``; a difference is a SimulationError naming the component."""
@@ -125,3 +159,48 @@ class Harness:
                                         Fidelity.SURROGATE)
         if problem is not None:
             raise SimulationError(problem, config=dict(config))
+
+
+def _first_difference(a: Trace, b: Trace) -> tuple[int, str] | None:
+    """The first sample and signal at which two traces differ, if any."""
+    import numpy as np
+
+    first: tuple[int, str] | None = None
+    for name, x in a.signals.items():
+        y = b.signals.get(name)
+        if y is None or len(y) != len(x):
+            return 0, name
+        bad = np.flatnonzero(~((x == y) | (np.isnan(x) & np.isnan(y))))
+        if len(bad) and (first is None or bad[0] < first[0]):
+            first = (int(bad[0]), name)
+    return first
+
+
+def _attributes(c: Any) -> dict[str, Any]:
+    """A component's attributes, copied where they can be (to compare later)."""
+    out = {}
+    for key, value in vars(c).items():
+        try:
+            out[key] = copy.deepcopy(value)
+        except Exception:  # an uncopyable attribute (a handle) cannot be compared
+            continue
+    return out
+
+
+def _differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Names of the attributes that differ between two snapshots."""
+    import numpy as np
+
+    names = []
+    for key in sorted(set(a) | set(b)):
+        if key not in a or key not in b:
+            names.append(key)
+            continue
+        try:
+            same = bool(np.array_equal(a[key], b[key])) if isinstance(a[key], np.ndarray) \
+                else bool(a[key] == b[key])
+        except Exception:  # no meaningful equality: not reported
+            same = True
+        if not same:
+            names.append(key)
+    return names

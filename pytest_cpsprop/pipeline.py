@@ -28,7 +28,7 @@ from .campaign import run_campaign
 from .errors import CpsError
 from .escalation import FullRun, escalate
 from .harness import Harness
-from .outcomes import EntryKind, FullVerdict, RunVerdict, entry_kind
+from .outcomes import EntryKind, Fidelity, FullVerdict, RunVerdict, entry_kind
 from .replay import replay
 from .results import CpsResult, SliceInfo, Verdict
 from .search import Search
@@ -114,6 +114,8 @@ class Pipeline:
                     cex = None
             elif cex is None:
                 cex = self._search()
+            if cex is not None and not out.interrupted:
+                self.harness.check_repeatable(cex, Fidelity.SURROGATE)
             if not out.interrupted:
                 self.harness.verify_skipping(cex or self.best_so_far()[0])
             if cex is not None:
@@ -167,12 +169,14 @@ class Pipeline:
         run = escalate(self.harness, cex,
                        "interrupted (Ctrl-C)" if interrupted else self.request.skip_full)
         res.counterexample, res.full = dict(cex), run.verdict
-        self._evidence(cex, run)
         surrogate = res.surrogate.robustness if res.surrogate else None
         self.out.entries.append(new_entry(
             self.request.formula, cex, entry_kind(run.verdict.verdict), surrogate=surrogate,
             full=run.verdict.verdict, full_robustness=run.verdict.robustness,
             reason=run.verdict.reason))
+        self._evidence(cex, run)
+        if run.trace is not None:  # a confirmed bug must be the model's, not an earlier run's
+            self.harness.check_repeatable(cex, Fidelity.FULL, first=run.trace)
 
     def _conform(self) -> None:
         req, res = self.request, self.out.result

@@ -18,7 +18,7 @@ import time as _time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from .component import Component, Trace, execution_order
+from .component import Component, Pristine, Trace, execution_order
 from .errors import SimulationError, SimulationTimeout
 
 #: one entry of a tick's step table: the component, its step, what it may write
@@ -33,8 +33,11 @@ class Schedule:
     :meth:`run` only runs.
     """
 
-    def __init__(self, components: Sequence[Component], sample_rate: float) -> None:
+    def __init__(self, components: Sequence[Component], sample_rate: float,
+                 pristine: Pristine | None = None) -> None:
         self.ordered = execution_order(components)
+        # the state every run starts from (the System's, taken when it was built)
+        self.pristine = pristine if pristine is not None else Pristine(self.ordered)
         self.sample_rate = float(sample_rate)
         self.base = max([float(c.rate) for c in self.ordered] + [self.sample_rate])
         strides = [round(self.base / c.rate) for c in self.ordered]
@@ -120,6 +123,7 @@ class Run:
         t = 0.0
         first = min(s.period, self.n_ticks)
         try:
+            s.pristine.restore(s.ordered)
             for current in s.ordered:
                 bus.update(checked(current, current.reset(dict(self.config)), t))
             self.rows.append(self.sample(bus))
@@ -217,6 +221,6 @@ def checked(c: Component, out: Mapping[str, float] | None, t: float) -> Mapping[
     extra = set(out) - set(c.writes)
     if extra:
         raise SimulationError(
-            f"component {c.label!r} returned {sorted(extra)} at t={t:.4f} s, which it "
-            f"does not declare in writes {list(c.writes)}", component=c.label, time=t)
+            f"component {c.label!r} returned {sorted(extra)}, which it does not declare "
+            f"in writes {list(c.writes)} (at t={t:.4f} s)", component=c.label, time=t)
     return out

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .descent import Budget, descend_from, numeric, simplify
-from .errors import CpsError, SimulationError
+from .errors import RUN_STATE_ADVICE, CpsError, SimulationError
 
 
 class _Violation(Exception):
@@ -231,6 +231,6 @@ def _reraise_flaky(exc: Exception, out: Outcome) -> None:
         config = out.best_config or {}
         raise CpsError(
             "the surrogate is not deterministic: a configuration that violated the "
-            "property passed when Hypothesis ran it again. Seed every random source "
-            f"from the configuration. Last lowest-robustness config: {config}") from None
+            f"property passed when Hypothesis ran it again; {RUN_STATE_ADVICE}. Last "
+            f"lowest-robustness config: {config}") from None
     raise exc

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .component import Component, Trace, execution_order
+from .component import Component, Pristine, Trace, execution_order
 from .errors import SystemDefinitionError
 from .outcomes import Fidelity
 from .slicing import Slice, compute_slice
@@ -62,6 +62,8 @@ class System:
     name: str = "system"
     description: str = ""
     margins: Mapping[str, Any] = field(default_factory=dict)
+    #: every component's state as built: each run starts from it (see Pristine)
+    pristine: Pristine = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.components = tuple(self.components)
@@ -80,6 +82,7 @@ class System:
             self.sample_rate = float(min(rates))
         _check_rates(self.name, [*self.components, *self.stand_ins.values()],
                      self.sample_rate)
+        self.pristine = Pristine([*self.components, *self.stand_ins.values()])
 
     # -- structure ----------------------------------------------------------
     @property
