@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import math
 import subprocess
 import sys
@@ -17,7 +16,13 @@ from pytest_cpsprop.errors import PropertyError, TraceError
 
 PARACHUTE = ("always((battery < low_battery and altitude > 1.0) "
              "implies eventually[0:2] (deployed > 0.5))")
-BACKENDS = ["numpy", "rtamt"]
+#: rtamt is optional (the extra ``rtamt``); where it does not import, the
+#: tests of the rtamt backend are skipped with the reason.
+needs_rtamt = pytest.mark.skipif(not stl.rtamt_available(),
+                                 reason=f"rtamt backend unavailable: {stl.rtamt_problem()}")
+BACKENDS = ["numpy", pytest.param("rtamt", marks=needs_rtamt)]
+#: the backends a test can loop over here
+BACKEND_NAMES = ["numpy", "rtamt"] if stl.rtamt_available() else ["numpy"]
 
 
 def descent(battery, deployed, altitude=(10.0, 8.0, 6.0, 4.0, 2.0)):
@@ -60,6 +65,7 @@ class TestParachute:
         np.testing.assert_allclose(rob, [-0.1] * 5, atol=1e-12)
 
 
+@needs_rtamt
 def test_parachute_backends_agree_on_a_long_trace():
     rng = np.random.default_rng(1)
     n = 3000
@@ -151,7 +157,7 @@ def test_bounded_copy_evaluates_like_the_explicitly_bounded_text():
     trace = {"x": [1.0, 2.0, -1.0, 3.0, 0.5, -2.0]}
     closed = stl.parse("always(x > 0)").bounded(2)
     explicit = stl.parse("always[0:2](x > 0)")
-    for backend in BACKENDS:
+    for backend in BACKEND_NAMES:
         np.testing.assert_allclose(closed.compile(1.0, backend).robustness(trace),
                                    explicit.compile(1.0, backend).robustness(trace))
 
@@ -204,7 +210,6 @@ def test_syntax_error_on_a_later_line():
 
 @pytest.mark.parametrize("spec, hint", [
     ("x != 1", "!=="),
-    ("x - 1 > 0", "parentheses"),
     ("s > 1", "reserved word"),
     ("(x > 1) and F > 2", "reserved word"),
     ("(x > 1) foo", "operator"),
@@ -219,6 +224,11 @@ def test_syntax_error_on_a_later_line():
     ("(x > 0) unless (y > 0)", "unless"),
     ("x > 1e999", "finite"),
     ("always(x > 0", "missing"),
+    ("x > 0 <=> y > 0", "<->"),
+    ("always > 0", "reserved word"),
+    ("true", "comparison"),
+    ("s_prev(x > 0)", "prev"),
+    ("always[0:1ps](x > 0)", "ms"),
 ])
 def test_parse_errors_have_helpful_hints(spec, hint):
     with pytest.raises(PropertyError) as info:
@@ -240,21 +250,41 @@ def test_unknown_backend_and_bad_period_are_property_errors():
 # Backend choice
 # --------------------------------------------------------------------------
 
-def test_unsupported_operator_falls_back_to_rtamt_with_a_reason(caplog):
-    prop = stl.parse("always(sqrt(x) > 1)")
-    with caplog.at_level(logging.DEBUG, logger="pytest_cpsprop.stl"):
-        evaluator = prop.compile(1.0)
-    assert evaluator.backend == "rtamt"
-    assert "sqrt" in evaluator.reason
-    assert any("sqrt" in r.getMessage() and r.name == "pytest_cpsprop.stl" for r in caplog.records)
-    np.testing.assert_allclose(evaluator.robustness({"x": [9.0, 4.0, 16.0]}), [1.0, 1.0, 3.0])
+def test_what_rtamt_refused_as_ambiguous_now_parses_with_the_usual_precedence():
+    # rtamt's parser calls a bare `x - 1 > 0` ambiguous; the hint that said so
+    # is gone with it, and `=>`, the other form it refused, is implies.
+    assert stl.parse("x - 1 > 0").root == stl.parse("(x - 1) > 0").root
+    assert stl.parse("x > 0 => y > 0").root == stl.parse("x > 0 implies y > 0").root
 
 
-@pytest.mark.parametrize("text, op", [("always(sqrt(x) > 1)", "sqrt"), ("x / 2 > 1", "/"),
-                                      ("next(x > 0)", "next"), ("rise(x > 0)", "rise")])
-def test_numpy_backend_refuses_unsupported_operators(text, op):
-    with pytest.raises(PropertyError, match=f"`{op}`"):
-        stl.parse(text).compile(1.0, backend="numpy")
+@pytest.mark.parametrize("text, trace, expected", [
+    ("x / 2 > 1", {"x": [4.0, 1.0]}, [1.0, -0.5]),
+    ("sqrt(x) > 1", {"x": [9.0, 0.25]}, [2.0, -0.5]),
+    ("exp(x) > 1", {"x": [0.0, 1.0]}, [0.0, math.e - 1]),
+    ("pow(x, 2) > 1", {"x": [3.0, -0.5]}, [8.0, -0.75]),
+    ("next(x > 0)", {"x": [1.0, -2.0, 3.0]}, [-2.0, 3.0, math.inf]),
+    ("rise(x > 0)", {"x": [1.0, -2.0, 3.0, 4.0]}, [1.0, -2.0, 2.0, -3.0]),
+    ("fall(x > 0)", {"x": [1.0, -2.0, 3.0, -4.0]}, [-1.0, 1.0, -3.0, 3.0]),
+])
+@pytest.mark.parametrize("backend", ["auto", *BACKENDS])
+def test_every_operator_is_evaluated_by_numpy_and_as_rtamt_does(text, trace, expected,
+                                                                 backend):
+    evaluator = stl.parse(text).compile(1.0, backend)
+    assert evaluator.backend == ("rtamt" if backend == "rtamt" else "numpy")
+    np.testing.assert_allclose(evaluator.robustness(trace), expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("text, trace, where", [
+    ("x / y > 1", {"x": [1.0, 2.0], "y": [1.0, 0.0]}, "(x / y)"),
+    ("sqrt(x) > 1", {"x": [1.0, -4.0]}, "sqrt(x)"),
+])
+def test_a_value_that_is_not_a_number_names_the_sub_formula(backend, text, trace, where):
+    with pytest.raises((PropertyError, TraceError)) as info:
+        stl.parse(text).compile(1.0, backend).robustness(trace)
+    if backend == "numpy":  # rtamt raises from Python's math; its message is its own
+        assert isinstance(info.value, PropertyError)
+        assert f"`{where}`" in str(info.value) and "sample 1" in str(info.value)
 
 
 def test_supported_fragment_uses_numpy_under_auto():
@@ -302,27 +332,36 @@ def test_until_and_since_definitions(backend):
     np.testing.assert_array_equal(since, [-3.0, -2.0, 1.0, 1.0, 6.0])
 
 
-def test_nan_robustness_is_judged_like_rtamt(caplog):
-    # iff of two -inf values (empty windows at the end) is NaN in rtamt, and
-    # a NaN under a temporal operator sends the trace to rtamt.
-    prop = stl.parse("always((eventually[1:1](x > 0)) iff (eventually[1:1](y > 0)))")
-    trace = {"x": [1.0, -2.0, 3.0], "y": [0.5, 1.0, -1.0]}
-    with caplog.at_level(logging.DEBUG, logger="pytest_cpsprop.stl"):
-        fast = prop.compile(1.0, "numpy").robustness(trace)
-    slow = prop.compile(1.0, "rtamt").robustness(trace)
-    np.testing.assert_array_equal(fast, slow)
-    assert any("NaN" in r.getMessage() for r in caplog.records)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_iff_and_xor_have_the_boolean_meaning_and_are_never_nan(backend):
+    # rtamt's iff is -|a - b|: both hold (1 and 2) would be "violated" (-1),
+    # and two empty windows (-inf, -inf) would be NaN. Ours is
+    # (a implies b) and (b implies a), xor its negation.
+    trace = {"x": [1.0, -2.0, 1.0], "y": [2.0, -1.0, -3.0]}
+    iff = stl.parse("(x > 0) iff (y > 0)").compile(1.0, backend).robustness(trace)
+    np.testing.assert_array_equal(iff, [1.0, 1.0, -1.0])
+    xor = stl.parse("(x > 0) xor (y > 0)").compile(1.0, backend).robustness(trace)
+    np.testing.assert_array_equal(xor, -iff)
+    # At the last sample both windows are empty: -inf iff -inf holds (+inf).
+    prop = stl.parse("(eventually[1:1](x > 0)) iff (eventually[1:1](y > 0))")
+    rob = prop.compile(1.0, backend).robustness(trace)
+    np.testing.assert_array_equal(rob, [1.0, -1.0, math.inf])
+    prev = stl.parse("prev(x > 0) iff prev(y > 0)").compile(1.0, backend).robustness(trace)
+    assert prev[0] == math.inf and not np.isnan(prev).any()
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_arithmetic_on_infinite_robustness_raises_no_numpy_warning(backend):
-    # rtamt lets robustness values into arithmetic; inf - inf is NaN and
-    # 1e200 * 1e200 is inf without complaint, and so it must be here.
+def test_arithmetic_on_infinite_robustness_is_an_error_naming_the_sub_formula(backend):
+    # inf - inf has no value; rtamt gives NaN (and then min/max decide by
+    # argument order), we refuse it, naming the sub-formula and the sample.
     prop = stl.parse("((prev(x > 0)) - (prev(x > 0))) > 0 and (x * x) > 1")
-    rob = prop.compile(1.0, backend).robustness({"x": [1e200, 2.0]})
-    # k=0: prev is +inf, so inf - inf = NaN, and min(NaN, inf) keeps NaN
-    # k=1: (1e200 - 1e200) - 0 = 0 and 2*2 - 1 = 3
-    np.testing.assert_array_equal(rob, [math.nan, 0.0])
+    with pytest.raises(PropertyError, match=r"`\(\(prev\(\(x > 0.0\)\)\) - prev") as info:
+        prop.compile(1.0, backend).robustness({"x": [1e200, 2.0]})
+    if backend == "numpy":
+        assert "sample 0 (t = 0 s)" in str(info.value) and "inf, inf" in str(info.value)
+    # overflow alone is inf, as in Python, and no numpy warning (-W error)
+    rob = stl.parse("(x * x) > 1").compile(1.0, backend).robustness({"x": [1e200, 2.0]})
+    np.testing.assert_array_equal(rob, [math.inf, 3.0])
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -346,6 +385,7 @@ def test_bound_that_is_not_a_multiple_of_the_period_is_refused():
     assert prop.compile(0.05).backend == "numpy"  # 5 samples: fine
 
 
+@needs_rtamt
 def test_rtamt_itself_refuses_non_multiple_bounds():
     # The behaviour we replicate (rather than round): rtamt raises.
     stl._load_rtamt()  # imports antlr4 without its DeprecationWarning
@@ -383,7 +423,7 @@ def test_units_are_converted_to_seconds():
     assert prop.horizon() == 2.0
     assert "eventually[0:0.5]" in prop.to_text() and "always[0:2]" in prop.to_text()
     trace = {"x": [-1.0, -1.0, -1.0, 2.0, -1.0, -1.0, -1.0, -1.0]}
-    for backend in BACKENDS:
+    for backend in BACKEND_NAMES:
         rob = prop.compile(0.25, backend).robustness(trace)
         # eventually over 3 samples, always over 9 (cut at the end)
         np.testing.assert_array_equal(rob[:3], [-1.0, 0.0, 0.0])
@@ -461,7 +501,8 @@ class TestTraceErrors:
 # Cost discipline
 # --------------------------------------------------------------------------
 
-def test_rtamt_parses_each_property_once(monkeypatch):
+@needs_rtamt
+def test_rtamt_parses_each_property_at_most_once_and_only_when_used(monkeypatch):
     stl._load_rtamt()
     from rtamt.spec.abstract_specification import AbstractSpecification
 
@@ -471,21 +512,24 @@ def test_rtamt_parses_each_property_once(monkeypatch):
                         lambda self: (calls.append(self.spec), original(self))[1])
     text = "always((u < 0.125 and v > 1.0) implies eventually[0:2] (w > 0.5))"
     prop = stl.as_property(text)
-    assert calls == [text]
+    assert calls == []  # our parser; rtamt is not even needed
     rng = np.random.default_rng(0)
     evaluators = [prop.compile(p, b) for p in (0.5, 0.25) for b in ("numpy", "rtamt", "auto")]
+    assert calls == []
     for _ in range(20):
         trace = {name: rng.normal(size=12) for name in ("u", "v", "w")}
         for evaluator in evaluators:
             evaluator.robustness(trace)
     assert stl.as_property(text) is prop
-    assert calls == [text]
+    assert calls == [stl.rtamt_text(prop.root)]  # once, the printed tree
 
 
-def test_importing_the_module_does_not_import_numpy_or_rtamt():
+def test_importing_the_module_and_parsing_do_not_import_numpy_or_rtamt():
     code = textwrap.dedent("""
         import sys
         import pytest_cpsprop.stl
+        p = pytest_cpsprop.stl.parse("always((x > 0) iff eventually[0:1](y - x <= 4))")
+        p.bounded(10).horizon()
         print(sorted(m for m in ("numpy", "rtamt", "antlr4") if m in sys.modules))
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -1,32 +1,33 @@
-"""STL properties: parsing with rtamt, judging traces with numpy.
+"""STL properties: parsing and judging traces, with rtamt as an optional reference.
 
 Why this package exists
 -----------------------
 A falsification run judges thousands of simulated traces against one Signal
-Temporal Logic property.  rtamt is the reference for STL syntax and
-semantics, but its offline evaluator walks Python lists sample by sample (and
-its bounded operators are O(N*w)), which dominates the run time.  This package
+Temporal Logic property.  rtamt is the usual reference for STL, but its
+offline evaluator walks Python lists sample by sample (and its bounded
+operators are O(N*w)), and its parser needs an antlr4 runtime that does not
+import on Python 3.13.  This package
 
-* parses every property exactly once with rtamt
-  (``rtamt.StlDiscreteTimeSpecification``) and turns rtamt's AST into a small
-  immutable node tree of our own, which the plugin can inspect (identifiers,
+* parses every property with its own parser (``syntax``: rtamt's
+  discrete-time syntax plus the forms users bring from other tools) into a
+  small immutable node tree, which the plugin can inspect (identifiers,
   horizon) and rewrite (``Property.bounded``);
-* compiles that tree into a numpy evaluator for the fragment that matters in
-  practice, with rtamt's discrete-time offline robustness reproduced value
-  for value;
-* falls back to rtamt itself for everything else (``backend="auto"``) and says
-  which operator forced the fallback.
+* compiles that tree into a numpy evaluator for every operator, with
+  rtamt's discrete-time offline robustness reproduced value for value, except
+  where rtamt is unsound (``iff``, ``xor``, NaN; see ``evaluate``);
+* uses rtamt only where it is asked for (``backend="rtamt"``) and the
+  differential tests, where it imports.
 
-Neither numpy nor rtamt is imported at import time: the pytest plugin
-imports this package when it loads, and most test sessions never judge a
-trace.
+Neither numpy nor rtamt (nor antlr4) is imported at import time, and parsing
+imports none of them: the pytest plugin imports this package when it loads,
+and most test sessions never judge a trace.
 
 In brief::
 
     prop = parse("always(x > 0 implies eventually[0:2](y > 0.5))")
     prop.identifiers            # ('x', 'y'): signals and parameters alike
     prop.horizon()              # inf; prop.bounded(10).horizon() == 12.0
-    ev = prop.compile(0.01)     # backend "auto": numpy here, rtamt otherwise
+    ev = prop.compile(0.01)     # backend "auto": the numpy engine
     ev.robustness({"x": xs, "y": ys})   # robustness at every sample
 
 The modules, one job each (imports only go down this list's dependencies,
@@ -34,11 +35,13 @@ never in a cycle):
 
 * ``ast`` -- the node tree (``Var`` ... ``Temporal``), ``walk``, ``to_text``;
 * ``time_units`` -- the time units, exact seconds, bounds in samples;
-* ``rtamt_bridge`` -- rtamt's lexer and parser: syntax checks with a caret and
-  a hint, the rtamt quirks, the conversion of rtamt's tree into ours;
+* ``syntax`` -- the lexer and the precedence-climbing parser, with the
+  caret messages and hints;
+* ``rtamt_bridge`` -- rtamt, optional: loading it, the text it is handed,
+  its tree read back into ours;
 * ``kernels`` -- the O(N) numpy kernels of the temporal operators;
 * ``evaluate`` -- the ``Evaluator``, the numpy engine and the rtamt path, with
-  the semantics both reproduce;
+  the semantics;
 * ``property`` -- ``Property``: horizon, bounded, compile, ...;
 * ``parser`` -- ``parse`` and the cached ``as_property``.
 
@@ -54,11 +57,17 @@ from .evaluate import Evaluator
 from .parser import as_property, parse
 from .property import Property
 from .rtamt_bridge import _load_rtamt as _load_rtamt
+from .rtamt_bridge import rtamt_available as rtamt_available
+from .rtamt_bridge import rtamt_problem as rtamt_problem
+from .rtamt_bridge import rtamt_text as rtamt_text
+from .rtamt_bridge import rtamt_tree as rtamt_tree
 from .time_units import _exact_period as _exact_period
 
 # Not in __all__ but re-exported (``name as name``): the private helpers that
 # the tests and the differential test's formula generator use,
-# ``_decimal_text``, ``_exact_period`` and ``_load_rtamt``.
+# ``_decimal_text``, ``_exact_period`` and ``_load_rtamt``, and the rtamt
+# helpers the options and the differential tests use (``rtamt_available``,
+# ``rtamt_problem``, ``rtamt_text``, ``rtamt_tree``).
 
 __all__ = [
     "Arith",

@@ -141,21 +141,40 @@ def _decimal_text(value: Fraction) -> str:
 
 
 def to_text(node: Node) -> str:
-    """rtamt syntax for ``node``; every compound is parenthesised because
-    rtamt's parser rejects some unparenthesised arithmetic as ambiguous."""
+    """rtamt syntax for ``node``, which our parser and rtamt's read back as
+    the same tree: every compound is parenthesised (rtamt's parser rejects
+    some unparenthesised arithmetic as ambiguous, and misreads ``a - b + c``),
+    and so is a prefix operator on the left of arithmetic or a comparison."""
     if isinstance(node, Var):
         return node.name
     if isinstance(node, Const):
         return _const_text(node.value)
     if isinstance(node, Arith):
         return _arith_text(node)
-    if isinstance(node, (Compare, Logic)):
+    if isinstance(node, Compare):
+        return f"({_left_text(node.left)} {node.op} {to_text(node.right)})"
+    if isinstance(node, Logic):
         return f"({to_text(node.left)} {node.op} {to_text(node.right)})"
     if isinstance(node, Not):
         return f"not({to_text(node.arg)})"
     if isinstance(node, Temporal):
         return _temporal_text(node)
     raise TypeError(f"not an STL node: {node!r}")
+
+
+#: Unary temporal operators written before their operand (rise and fall are
+#: written as calls).
+_PREFIX_TEMPORAL = frozenset({"always", "eventually", "once", "historically", "prev", "next"})
+
+
+def _left_text(node: Node) -> str:
+    """The left operand of arithmetic or a comparison.  A prefix operator
+    takes the arithmetic and comparisons that follow it (``prev(a) - b`` is
+    ``prev(a - b)``, in rtamt and here), so one there gets parentheses."""
+    text = to_text(node)
+    if isinstance(node, Not) or (isinstance(node, Temporal) and node.op in _PREFIX_TEMPORAL):
+        return f"({text})"
+    return text
 
 
 def _const_text(value: float) -> str:
@@ -171,7 +190,7 @@ def _arith_text(node: Arith) -> str:
         return f"{node.op}({args[0]})"
     if node.op == "pow":
         return f"pow({args[0]}, {args[1]})"
-    return f"({args[0]} {node.op} {args[1]})"
+    return f"({_left_text(node.args[0])} {node.op} {args[1]})"
 
 
 def _temporal_text(node: Temporal) -> str:

@@ -1,24 +1,28 @@
-"""Judging traces: the numpy engine, and rtamt for what it does not cover.
+"""Judging traces: the numpy engine, and rtamt where it is asked for.
 
 Why this module exists: a falsification run judges thousands of simulated
 traces against one property, so the evaluation is compiled once per property
 and sampling period (``Property.compile`` returns an ``Evaluator``) into a
-tree of whole-trace numpy operations (``kernels``), with rtamt's
-discrete-time offline robustness reproduced value for value.  Operators
-outside that fragment (``/ sqrt exp pow next rise fall``) are left to rtamt
-itself, through the same ``Evaluator``.
+tree of whole-trace numpy operations (``kernels``).  The numpy engine
+evaluates every operator of the syntax; rtamt, when installed, is the
+optional reference (``backend="rtamt"``), handed the same tree with the same
+sound ``iff``/``xor`` (``rtamt_bridge.rtamt_text``).
 
-Semantics (read off rtamt 0.4.10, ``semantics/stl/discrete_time/offline``)
--------------------------------------------------------------------------
+Semantics (discrete-time, offline; rtamt 0.4.10's except where marked)
+---------------------------------------------------------------------
 Sample ``k`` is at time ``k * period``; robustness is returned at every
 sample.
 
 * ``a < b`` and ``a <= b`` give ``b - a``; ``a > b`` and ``a >= b`` give
   ``a - b`` (strict and non-strict are the same); ``a == b`` gives
-  ``-|a - b|``; ``a !== b`` gives ``|a - b|`` (rtamt writes not-equal as
-  ``!==``; ``!=`` is a syntax error).
+  ``-|a - b|``; ``a !== b`` gives ``|a - b|``.
 * ``not`` negates; ``and``/``or`` are min/max; ``a implies b`` is
-  ``max(-a, b)``; ``iff`` is ``-|a - b|`` and ``xor`` is ``|a - b|``.
+  ``max(-a, b)``.
+* **Not rtamt's:** ``a iff b`` is ``(a implies b) and (b implies a)``, that
+  is ``min(max(-a, b), max(-b, a))``, and ``a xor b`` is ``not (a iff b)``.
+  Their sign is always the Boolean meaning, and they are never NaN.  (rtamt's
+  ``-|a - b|`` and ``|a - b|`` say "violated" when both operands hold by
+  different margins, and give NaN for two infinities of the same sign.)
 * Future operators see a truncated window at the end of the trace:
   ``always[a:b] p`` at ``k`` is the min of ``p`` over samples
   ``k+a .. min(k+b, N-1)``, and ``+inf`` when that is empty (``eventually``:
@@ -26,23 +30,29 @@ sample.
 * Past operators see a truncated window at the start: ``once[a:b] p`` at ``k``
   is the max over ``max(k-b, 0) .. k-a``, ``-inf`` when empty
   (``historically``: min and ``+inf``).
-* ``prev p`` is ``+inf`` at sample 0.
+* ``prev p`` is ``+inf`` at sample 0, ``next p`` is ``+inf`` at the last
+  sample; ``rise p`` is ``min(p[k], -p[k-1])`` and ``fall p`` is
+  ``min(p[k-1], -p[k])``, with ``p[-1]`` taken as ``-inf`` (rise) and
+  ``+inf`` (fall).
 * ``p until[a:b] q`` at ``k`` is
   ``max over t in [k+a, k+b], t < N, of min(q[t], min(p[k..t-1]))``:
   the left operand must hold from ``k`` up to but excluding ``t`` (at ``t=k``
   it is not needed at all); ``-inf`` when no ``t`` is left.  Unbounded
   ``until`` takes every ``t >= k``.  ``since`` is the mirror image:
   ``max over t in [k-b, k-a], t >= 0, of min(q[t], min(p[t+1..k]))``.
+  (Breach and stlrom take the left operand on ``[t, t']``, closed.)
+* Arithmetic is IEEE arithmetic (``+ - * / abs sqrt exp pow``), except that
+  a value that is not a number is an error, never a robustness: **not
+  rtamt's:** a division by zero, the square root of a negative number,
+  ``inf - inf`` (arithmetic on the robustness of formulas whose windows are
+  empty) and the like raise ``PropertyError`` naming the sub-formula, the
+  sample and the operands.  Overflow gives ``inf``, as in Python.
 * Time bounds are in seconds and become sample counts; a bound that is not a
   multiple of the period is refused, never rounded (see ``time_units``).
 * Bounds beyond the end of the trace simply give truncated (possibly empty)
   windows as above; they are not an error.
 
-NaN robustness: rtamt's ``iff``/``xor`` of two infinite robustness values of
-the same sign give NaN, and Python's ``min``/``max`` then treat NaN depending
-on argument order.  The numpy engine reproduces the element-wise operators
-exactly; if a NaN reaches a temporal operator it hands that one trace to rtamt
-(logged at debug level) rather than imitate the order dependence.
+So robustness is a number or ``+-inf`` (an empty window), never NaN.
 """
 
 from __future__ import annotations
@@ -53,9 +63,9 @@ from collections.abc import Callable, Mapping, Sequence
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from pytest_cpsprop.errors import TraceError
+from pytest_cpsprop.errors import PropertyError, TraceError
 
-from .ast import Arith, Compare, Const, Logic, Node, Not, Temporal, Var
+from .ast import Arith, Compare, Const, Logic, Node, Not, Temporal, Var, to_text
 from .kernels import (
     SampleBounds,
     _always,
@@ -65,6 +75,7 @@ from .kernels import (
     _since,
     _until,
 )
+from .rtamt_bridge import nan_node
 
 if TYPE_CHECKING:  # pragma: no cover - typing only, keeps numpy out of import time
     import numpy as np
@@ -80,39 +91,26 @@ Columns: TypeAlias = "dict[str, np.ndarray]"
 #: A compiled (sub)formula: ``(columns, n) -> robustness at every sample``.
 Program: TypeAlias = "Callable[[Columns, int], np.ndarray]"
 
-# --------------------------------------------------------------------------
-# What the numpy engine evaluates itself (everything else goes to rtamt)
-# --------------------------------------------------------------------------
-
-#: numpy function of each native arithmetic operator, by name so numpy is
-#: imported only when a property is compiled.
-_ARITH_FUNCS = {"+": "add", "-": "subtract", "*": "multiply", "abs": "abs"}
-#: kernels of the native temporal operators (``prev`` is a shift, built inline)
+#: numpy function of each arithmetic operator, by name so numpy is imported
+#: only when a property is compiled.
+_ARITH_FUNCS = {"+": "add", "-": "subtract", "*": "multiply", "/": "divide",
+                "abs": "abs", "sqrt": "sqrt", "exp": "exp", "pow": "power"}
+#: kernels of the window temporal operators (prev, next, rise, fall are built inline)
 _WINDOW_KERNELS = {"always": _always, "eventually": _eventually,
                    "once": _once, "historically": _historically}
 _PAIR_KERNELS = {"until": _until, "since": _since}
-
-#: Operators the numpy engine evaluates itself.
-ARITH_NATIVE = frozenset(_ARITH_FUNCS)
-TEMPORAL_NATIVE = frozenset({*_WINDOW_KERNELS, *_PAIR_KERNELS, "prev"})
-# rtamt also knows / sqrt exp pow (Arith) and next rise fall (Temporal);
-# those are left to rtamt.
-
-
-def _native(node: Node) -> bool:
-    if isinstance(node, Arith):
-        return node.op in ARITH_NATIVE
-    if isinstance(node, Temporal):
-        return node.op in TEMPORAL_NATIVE
-    return True
 
 
 # --------------------------------------------------------------------------
 # Compiling the tree into numpy operations
 # --------------------------------------------------------------------------
 
-class _NanReached(Exception):
-    """A NaN robustness value reached a temporal operator (see docstring)."""
+class _Undefined(Exception):
+    """A sub-formula has no value at a sample (NaN, a division by zero)."""
+
+    def __init__(self, node: Node, sample: int, operands: list[float], what: str):
+        super().__init__(what)
+        self.node, self.sample, self.operands, self.what = node, sample, operands, what
 
 
 def _build(node: Node, samples: dict[int, tuple[int, int]]) -> Program:
@@ -127,41 +125,46 @@ def _build(node: Node, samples: dict[int, tuple[int, int]]) -> Program:
         value = node.value
         return lambda cols, n: np.full(n, value)
     if isinstance(node, Arith):
-        return _build_arith(node.op, kids)
+        return _checked(node, getattr(np, _ARITH_FUNCS[node.op]), kids)
     if isinstance(node, Compare):
-        return _build_pair(_compare_fns()[node.op], kids)
+        return _checked(node, _compare_fns()[node.op], kids)
     if isinstance(node, Not):
         (arg,) = kids
         return lambda cols, n: -arg(cols, n)
     if isinstance(node, Logic):
-        return _build_pair(_logic_fns()[node.op], kids)
+        fn = _logic_fns()[node.op]
+        left, right = kids
+        return lambda cols, n: fn(left(cols, n), right(cols, n))
     if isinstance(node, Temporal):
         return _build_temporal(node, kids, samples.get(id(node)))
     raise TypeError(f"not an STL node: {node!r}")
 
 
-#: an element-wise operator on robustness arrays
-_Binary: TypeAlias = "Callable[[np.ndarray, np.ndarray], np.ndarray]"
-
-
-def _build_pair(fn: _Binary, kids: list[Program]) -> Program:
-    left, right = kids
-    return lambda cols, n: fn(left(cols, n), right(cols, n))
-
-
-def _build_arith(op: str, kids: list[Program]) -> Program:
+def _checked(node: Node, fn: Callable[..., np.ndarray], kids: list[Program]) -> Program:
+    """An arithmetic or comparison node: ``fn`` of its operands, and an
+    ``_Undefined`` where that is not a number (or divides by zero)."""
     import numpy as np
 
-    fn = getattr(np, _ARITH_FUNCS[op])
-    if len(kids) == 1:  # abs
-        (arg,) = kids
-        return lambda cols, n: fn(arg(cols, n))
-    return _build_pair(fn, kids)
+    divides = isinstance(node, Arith) and node.op == "/"
+
+    def run(cols: Columns, n: int) -> np.ndarray:
+        args = [kid(cols, n) for kid in kids]
+        if divides and not args[1].all():
+            k = int(np.argmin(args[1] != 0))
+            raise _Undefined(node, k, [float(a[k]) for a in args], "divides by zero")
+        out = fn(*args)
+        bad = np.isnan(out)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise _Undefined(node, k, [float(a[k]) for a in args], "is not a number")
+        return out
+
+    return run
 
 
 def _py_min(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Element-wise Python ``min(a, b)``: ``b`` only if ``b < a`` (this is
-    what decides NaN and -0.0 cases in rtamt)."""
+    """Element-wise Python ``min(a, b)``: ``b`` only if ``b < a`` (what rtamt
+    computes, down to the sign of a zero)."""
     import numpy as np
     return np.where(b < a, b, a)
 
@@ -169,6 +172,10 @@ def _py_min(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _py_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     import numpy as np
     return np.where(b > a, b, a)
+
+
+#: an element-wise operator on robustness arrays
+_Binary: TypeAlias = "Callable[[np.ndarray, np.ndarray], np.ndarray]"
 
 
 # Operator tables built on first use, so numpy stays unimported until then.
@@ -185,17 +192,19 @@ def _compare_fns() -> dict[str, _Binary]:
     }
 
 
+def _iff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a implies b) and (b implies a)``, computed as rtamt computes that text."""
+    return _py_min(_py_max(-a, b), _py_max(-b, a))
+
+
 @functools.lru_cache(maxsize=1)
 def _logic_fns() -> dict[str, _Binary]:
-    import numpy as np
     return {
         "and": _py_min,
         "or": _py_max,
         "implies": lambda a, b: _py_max(-a, b),
-        # inf - inf is NaN here exactly as in rtamt (robustness() silences
-        # numpy's warning about it).
-        "iff": lambda a, b: -np.abs(a - b),
-        "xor": lambda a, b: np.abs(a - b),
+        "iff": _iff,
+        "xor": lambda a, b: -_iff(a, b),
     }
 
 
@@ -203,23 +212,29 @@ def _build_temporal(node: Temporal, kids: list[Program], bounds: SampleBounds) -
     import numpy as np
 
     op = node.op
-    if op == "prev":
-        (arg,) = kids
-        return lambda cols, n: np.concatenate(([np.inf], arg(cols, n)[:-1]))
     if op in _PAIR_KERNELS:
         left, right = kids
         pair = _PAIR_KERNELS[op]
-        return lambda cols, n: pair(_no_nan(left(cols, n)), _no_nan(right(cols, n)), bounds)
+        return lambda cols, n: pair(left(cols, n), right(cols, n), bounds)
     (arg,) = kids
-    window = _WINDOW_KERNELS[op]
-    return lambda cols, n: window(_no_nan(arg(cols, n)), bounds)
-
-
-def _no_nan(values: np.ndarray) -> np.ndarray:
-    import numpy as np
-    if np.isnan(values).any():
-        raise _NanReached()
-    return values
+    if op in _WINDOW_KERNELS:
+        window = _WINDOW_KERNELS[op]
+        return lambda cols, n: window(arg(cols, n), bounds)
+    if op == "prev":
+        return lambda cols, n: np.concatenate(([np.inf], arg(cols, n)[:-1]))
+    if op == "next":
+        return lambda cols, n: np.concatenate((arg(cols, n)[1:], [np.inf]))
+    if op == "rise":
+        def rise(cols: Columns, n: int) -> np.ndarray:
+            p = arg(cols, n)
+            return _py_min(-np.concatenate(([-np.inf], p[:-1])), p)
+        return rise
+    if op == "fall":
+        def fall(cols: Columns, n: int) -> np.ndarray:
+            p = arg(cols, n)
+            return _py_min(np.concatenate(([np.inf], p[:-1])), -p)
+        return fall
+    raise TypeError(f"not an STL temporal operator: {op!r}")
 
 
 # --------------------------------------------------------------------------
@@ -243,21 +258,30 @@ class Evaluator:
                 f"backend={self.backend!r})")
 
     def robustness(self, trace: Mapping[str, np.ndarray | Sequence[float]]) -> np.ndarray:
-        """Robustness at every sample ``0 .. N-1`` (sample ``k`` at ``k*period``)."""
+        """Robustness at every sample ``0 .. N-1`` (sample ``k`` at ``k*period``):
+        a number or +-inf, never NaN."""
         import numpy as np
 
         cols, n = self._columns(trace)
         if self._program is None:
             return self._rtamt(cols, n)
         try:
-            # inf - inf, overflow to inf: Python floats (rtamt) do this
-            # silently, and a warning would be an error under -W error.
+            # inf - inf, overflow to inf, a division by zero: checked by the
+            # program itself, and a warning would be an error under -W error.
             with np.errstate(all="ignore"):
                 return np.asarray(self._program(cols, n), dtype=float).copy()
-        except _NanReached:
-            log.debug("property %r: NaN robustness reached a temporal operator; "
-                      "judging this trace with rtamt", self.property.text)
-            return self._rtamt(cols, n)
+        except _Undefined as undefined:
+            raise self._undefined(undefined) from None
+
+    def _undefined(self, u: _Undefined) -> PropertyError:
+        node = u.node
+        shown = ", ".join(f"{v:g}" for v in u.operands)
+        name = getattr(node, "op", "")
+        return PropertyError(
+            f"property {self.property.text!r}: the sub-formula `{to_text(node)}` {u.what} "
+            f"at sample {u.sample} (t = {u.sample * self.period:g} s), where `{name}` gets "
+            f"{shown}; robustness must be a number. (Arithmetic on the robustness of a "
+            f"formula meets +-inf where a window is empty, e.g. prev at sample 0.)")
 
     # -- input checks ------------------------------------------------------
 
@@ -323,7 +347,7 @@ class Evaluator:
         for name, col in cols.items():
             dataset[name] = col.tolist()  # fresh lists: rtamt extends them in place
         with handle.lock:
-            spec = handle.spec(self.property.text, self.property.identifiers)
+            spec = handle.spec(self.property.root, self.property.identifiers)
             # The spec is shared by all evaluators of the property; the period
             # is the only per-evaluator state, so set it every time.
             spec.set_sampling_period(self._exact_period, "s", 0.1)
@@ -336,6 +360,12 @@ class Evaluator:
                 raise TraceError(
                     f"rtamt failed on property {self.property.text!r}: "
                     f"{type(exc).__name__}: {exc}") from exc
+            undefined = nan_node(spec)
+        if undefined is not None:
+            raise PropertyError(
+                f"property {self.property.text!r}: rtamt computes the sub-formula "
+                f"`{to_text(undefined)}` as NaN; robustness must be a number. (Arithmetic "
+                f"on the robustness of a formula meets +-inf where a window is empty.)")
         return np.asarray(result, dtype=float)
 
 

@@ -1,16 +1,11 @@
 """``parse`` and ``as_property``: STL text in, a ``Property`` out, once.
 
-Why this module exists: it is the one way in from text, and it makes sure
-rtamt parses each property text only once in a session (``as_property``
-caches), because an rtamt parse costs far more than anything the plugin does
-with a property afterwards.
-
-Parsing once: ``parse`` lexes and parses with rtamt once and keeps that rtamt
-specification inside the Property; every rtamt-backed evaluator of the
-property reuses it (setting its sampling period before each evaluation, which
-is all the state offline evaluation has, so no ``reset()`` is needed).
-Properties made by ``bounded()`` parse their re-printed text lazily, the first
-time rtamt is actually needed.
+Why this module exists: it is the one way in from text.  The parsing itself
+is ``syntax`` (our own parser, standard library only, so loading and parsing
+never import rtamt, antlr4 or numpy); ``as_property`` caches, so each
+property text of a session is parsed once.  rtamt, where the rtamt backend
+is asked for, parses the printed tree lazily, at most once per property
+(``rtamt_bridge._RtamtHandle``).
 """
 
 from __future__ import annotations
@@ -20,22 +15,20 @@ import functools
 from pytest_cpsprop.errors import PropertyError
 
 from .property import Property
-from .rtamt_bridge import _convert, _identifiers, _load_rtamt, _rtamt_parse, _RtamtHandle
+from .syntax import parse_formula
 
 
 def parse(text: str) -> Property:
-    """Parse an STL formula (rtamt syntax) into a ``Property``.
+    """Parse an STL formula (rtamt's syntax, plus ``=>``, ``&&``, ``||`` and
+    arithmetic with the usual precedence) into a ``Property``.
 
     Raises ``PropertyError`` quoting the formula with the position
     (line:column), a caret under it and a hint.
     """
     if not isinstance(text, str) or not text.strip():
         raise PropertyError(f"an STL property must be a non-empty string, got {text!r}")
-    _load_rtamt()
-    names = _identifiers(text)
-    spec = _rtamt_parse(text, names)
-    root = _convert(spec.ast.specs[0], text)
-    return Property(text=text, identifiers=names, root=root, _rtamt=_RtamtHandle(spec))
+    root, names = parse_formula(text)
+    return Property(text=text, identifiers=names, root=root)
 
 
 @functools.lru_cache(maxsize=512)

@@ -5,13 +5,13 @@ Why this module exists: the rest of the plugin never handles rtamt or the
 numpy engine directly.  It holds a ``Property`` and asks it for the names it
 reads, its horizon, a copy bounded to a test's duration, the body of an
 outermost ``always`` (for the oracle), and an evaluator for a sampling
-period, which picks the backend (``"auto"``: numpy where it covers the
-formula, rtamt otherwise, saying which operator forced the fallback).
+period, which picks the backend: ``"auto"`` and ``"numpy"`` are the numpy
+engine (it evaluates every operator), ``"rtamt"`` is rtamt where it imports
+(a ``PropertyError`` saying what to install where it does not).
 """
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -32,13 +32,9 @@ from .ast import (
     to_text,
     walk,
 )
-from .evaluate import Evaluator, _build, _native
-from .rtamt_bridge import _RtamtHandle
+from .evaluate import Evaluator, _build
+from .rtamt_bridge import _load_rtamt, _RtamtHandle
 from .time_units import _exact_period, _sample_bounds, _seconds
-
-# The package's one logger, under the name it had as a single module: log
-# filters (and the tests) name it.
-log = logging.getLogger("pytest_cpsprop.stl")
 
 _BACKENDS = ("auto", "numpy", "rtamt")
 
@@ -87,41 +83,27 @@ class Property:
         return Property(text=to_text(body), identifiers=names, root=body)
 
     def unsupported(self) -> Node | None:
-        """The first node the numpy engine cannot evaluate, or None."""
-        for node in walk(self.root):
-            if not _native(node):
-                return node
+        """The first node the numpy engine cannot evaluate: None, since it
+        evaluates every operator of the syntax (kept for callers of the
+        time when it did not)."""
         return None
 
     def compile(self, period: float, backend: str = "auto") -> Evaluator:
-        """An evaluator for traces sampled every ``period`` seconds."""
+        """An evaluator for traces sampled every ``period`` seconds.
+
+        ``backend``: ``"auto"`` or ``"numpy"``, the numpy engine; ``"rtamt"``,
+        rtamt (a ``PropertyError`` saying why and what to install where
+        rtamt cannot be imported).
+        """
         if backend not in _BACKENDS:
             raise PropertyError(f"backend must be 'auto', 'numpy' or 'rtamt', got {backend!r}")
         exact = _exact_period(period)
         samples = _sample_bounds(self.root, exact)  # rejects non-multiples for every backend
-        offender = self.unsupported()
         if backend == "rtamt":
+            _load_rtamt()
             return Evaluator(self, period, exact, "rtamt", "backend='rtamt' was requested", None)
-        if offender is not None:
-            reason = self._fallback_reason(offender, backend)
-            log.debug("property %r: evaluating with rtamt because %s", self.text, reason)
-            return Evaluator(self, period, exact, "rtamt", reason, None)
         program = _build(self.root, samples)
         return Evaluator(self, period, exact, "numpy", None, program)
-
-    def _fallback_reason(self, offender: Node, backend: str) -> str:
-        """Why ``offender`` sends the property to rtamt; an error if the
-        numpy backend was asked for explicitly."""
-        where = f"operator `{_op_name(offender)}` in `{to_text(offender)}`"
-        if backend == "numpy":
-            raise PropertyError(
-                f"the numpy backend cannot evaluate {where} of property {self.text!r}; "
-                f"use backend='auto' or 'rtamt'")
-        return f"{where} is not supported by the numpy engine"
-
-
-def _op_name(node: Node) -> str:
-    return getattr(node, "op", type(node).__name__)
 
 
 def _horizon(node: Node, period: float) -> float:
