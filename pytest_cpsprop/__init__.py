@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .api import check, judge, prepare, simulate
+    from .api import Decision, check, decide, judge, prepare, simulate
     from .component import Component, Trace
     from .errors import (
         CpsError,
@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # pragma: no cover
         PropertyViolation,
         SurrogateMismatch,
         SurrogateOnlyViolation,
+        UndecidedVerdict,
     )
     from .harness import Harness, Judged
     from .outcomes import EntryKind, Fidelity, FullVerdict, Kind, ReplayStatus, RunVerdict
@@ -53,7 +54,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .system import System
 
 _EXPORTS = {
-    "check": "api", "judge": "api", "prepare": "api", "simulate": "api",
+    "check": "api", "decide": "api", "Decision": "api", "judge": "api", "prepare": "api",
+    "simulate": "api",
     "CheckRequest": "pipeline", "Checked": "pipeline", "run_check": "pipeline",
     "Component": "component", "Trace": "component", "System": "system",
     "Schedule": "schedule",
@@ -72,17 +74,19 @@ _EXPORTS = {
     "ConfirmedViolation": "failures", "SurrogateMismatch": "failures",
     "MissedViolation": "failures", "PropertyViolation": "failures",
     "FullModelFault": "failures", "SurrogateOnlyViolation": "failures",
+    "UndecidedVerdict": "failures",
 }
 
 __all__ = [
     "CheckRequest", "Checked", "Choice", "Component", "ConfirmedViolation", "CpsError",
-    "CpsResult", "Discrete", "EntryKind", "Fidelity", "Float", "Flowing", "Forecast",
+    "CpsResult", "Decision", "Discrete", "EntryKind", "Fidelity", "Float", "Flowing", "Forecast",
     "FullModelFault", "FullVerdict", "Harness", "Int", "Judged", "Kind", "MissedViolation",
     "Order", "Property", "PropertyError", "PropertyViolation", "ReductionError",
     "ReplayStatus", "RunVerdict", "Schedule", "SimulationError", "SimulationTimeout",
     "Slice", "Space", "SpaceError", "SurrogateMismatch", "SurrogateOnlyViolation",
-    "System", "SystemDefinitionError", "Trace", "TraceError", "Verdict", "__version__",
-    "check", "judge", "parse", "prepare", "run_check", "simulate",
+    "System", "SystemDefinitionError", "Trace", "TraceError", "UndecidedVerdict", "Verdict",
+    "__version__",
+    "check", "decide", "judge", "parse", "prepare", "run_check", "simulate",
 ]
 
 

@@ -15,13 +15,15 @@ the xdist controller, which alone writes the store.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .component import Trace
 from .harness import Harness, Judged
-from .outcomes import Fidelity
+from .outcomes import Fidelity, RunVerdict
 from .pipeline import Checked, CheckRequest, Progress, run_check
 from .results import CpsResult
 from .schedule import Schedule
@@ -29,7 +31,19 @@ from .stl import Property
 from .store import Store
 from .system import System
 
-__all__ = ["CheckRequest", "Checked", "check", "judge", "prepare", "run_check", "simulate"]
+__all__ = ["CheckRequest", "Checked", "Decision", "check", "decide", "judge", "prepare",
+           "run_check", "simulate"]
+
+
+@dataclass
+class Decision:
+    """The plugin's verdict on one configuration after its escalation policy."""
+
+    final: RunVerdict               # satisfied or violated: what the plugin concludes
+    surrogate: Judged               # the surrogate's judgement
+    full: Judged | None             # the full model's, when it was asked
+    escalated: str | None           # why the full model was asked, or None
+    margin: float                   # the transference margin δ the policy used
 
 
 def prepare(system: System, property: str | Property, *, stl_backend: str = "auto",
@@ -76,9 +90,34 @@ def simulate(system: System, config: Mapping[str, Any], *, fidelity: str = "full
     return harness.run(config, fidelity, everything=True)
 
 
+def decide(system: System, property: str | Property, config: Mapping[str, Any], *,
+           margin: float | None = None, escalate: bool = True,
+           full_timeout: float | None = None, stl_backend: str = "auto") -> Decision:
+    """What the plugin concludes of ``config``, configuration by configuration.
+
+    The policy a check applies: a surrogate violation is escalated to the full
+    model, which decides; a surrogate "satisfied" stands only when its
+    robustness exceeds the transference margin ``margin`` (δ; None: unknown,
+    so every satisfied configuration is escalated), else the full model
+    decides. With ``escalate=False`` the surrogate's verdict is final.
+    """
+    harness = prepare(system, property, stl_backend=stl_backend, full_timeout=full_timeout)
+    delta = math.inf if margin is None else float(margin)
+    surrogate = harness.judged_run(config)
+    reason = ("the surrogate violates the property: the full model decides"
+              if surrogate.violated else
+              f"a near miss: robustness {surrogate.robustness:.4g} is within the margin "
+              f"{delta:.4g}" if surrogate.robustness < delta else None)
+    if reason is None or not escalate:
+        return Decision(surrogate.verdict, surrogate, None, None, delta)
+    full = harness.judged_run(config, Fidelity.FULL)
+    return Decision(full.verdict, surrogate, full, reason, delta)
+
+
 def check(system: System, property: str | Property, *, max_examples: int = 100,
           seed: int = 0, escalate: bool = True, store: Store | str | Path | None = None,
           conformance: int = 0, campaign: int | None = None, full_timeout: float = 300.0,
+          escalate_budget: int = 3, margin: float | None = None,
           stl_backend: str = "auto", artifacts: str | Path | None = None,
           name: str | None = None, nodeid: str | None = None,
           progress: Progress | None = None) -> CpsResult:
@@ -98,11 +137,12 @@ def check(system: System, property: str | Property, *, max_examples: int = 100,
         nodeid=nodeid or name or text, formula=text, system=system, name=name,
         budget=max_examples, seed=seed, conformance=conformance, campaign=campaign,
         skip_full=None if escalate else "escalate=False", full_timeout=full_timeout,
+        near_budget=escalate_budget, margin=margin,
         stl_backend=stl_backend, artifacts=None if artifacts is None else Path(artifacts))
     where = Store(Path(store)) if isinstance(store, (str, Path)) else store
     checked = run_check(request, where, progress)
-    if where is not None and checked.entries:
-        where.record(request.nodeid, checked.entries)
+    if where is not None and (checked.entries or checked.margins):
+        where.record(request.nodeid, checked.entries, checked.margins)
     if checked.error is not None:
         raise checked.error
     return checked.result

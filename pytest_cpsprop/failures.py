@@ -39,6 +39,12 @@ class SurrogateOnlyViolation(PropertyViolation):
     """Violated on the surrogate; the full model was not run."""
 
 
+class UndecidedVerdict(PropertyViolation):
+    """Satisfied on the surrogate, but some configurations satisfy it by less
+    than the surrogate's error and were not checked on the full model: the
+    plugin cannot tell (raise ``escalate_budget``, or improve the stand-in)."""
+
+
 class CheckError(Exception):
     """The check itself could not be done (bad input, a crashing simulator):
     raised at setup, so the test is an error, not a failure."""
@@ -51,4 +57,5 @@ FAILURES: dict[Kind, type[PropertyViolation]] = {
     Kind.MISSED_VIOLATION: MissedViolation,
     Kind.FULL_ERROR: FullModelFault,
     Kind.SURROGATE_ONLY: SurrogateOnlyViolation,
+    Kind.UNDECIDED: UndecidedVerdict,
 }

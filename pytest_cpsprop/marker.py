@@ -16,7 +16,8 @@ from typing import Any
 from .errors import CpsError
 
 SIGNATURE = ("stl(property, *, system, max_examples=None, conformance=None, "
-             "full_timeout=None, escalate=True, name=None): check an STL property of "
+             "full_timeout=None, escalate=True, escalate_budget=None, margin=None, "
+             "name=None): check an STL property of "
              "the System returned by the fixture named `system`: search its surrogate "
              "for a violation, shrink it, and confirm it on the full model")
 
@@ -33,6 +34,8 @@ class StlSpec:
     conformance: int | None = None
     full_timeout: float | None = None
     escalate: bool = True
+    escalate_budget: int | None = None
+    margin: float | None = None
     name: str | None = None
 
     # builtins.property: in this class body the field above names `property`
@@ -47,6 +50,8 @@ _KEYWORDS = {
     "conformance": "a non-negative integer",
     "full_timeout": "a positive number of seconds",
     "escalate": "True or False",
+    "escalate_budget": "a non-negative integer (near misses escalated to the full model)",
+    "margin": "a non-negative number (the transference margin)",
     "name": "a short name for reports",
 }
 
@@ -82,6 +87,8 @@ def parse_marker(mark: Any) -> StlSpec:
         conformance=_int(kwargs, "conformance", minimum=0),
         full_timeout=_positive(kwargs, "full_timeout"),
         escalate=_bool(kwargs, "escalate"),
+        escalate_budget=_int(kwargs, "escalate_budget", minimum=0),
+        margin=_non_negative(kwargs, "margin"),
         name=_name(kwargs),
     )
 
@@ -100,6 +107,16 @@ def _positive(kwargs: dict, key: str) -> float | None:
         return None
     v = kwargs[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0) \
+            or not math.isfinite(v):
+        raise MarkerError(f"stl marker: {key} must be {_KEYWORDS[key]}, got {v!r}")
+    return float(v)
+
+
+def _non_negative(kwargs: dict, key: str) -> float | None:
+    if key not in kwargs or kwargs[key] is None:
+        return None
+    v = kwargs[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v >= 0) \
             or not math.isfinite(v):
         raise MarkerError(f"stl marker: {key} must be {_KEYWORDS[key]}, got {v!r}")
     return float(v)

@@ -76,6 +76,13 @@ OPTIONS = (
            "(boundary-biased and random)", "int", 20, "N", minimum=0),
     Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
            minimum=1),
+    Option("cps-escalate-budget", "near misses per stl test (configurations the surrogate "
+           "satisfies by less than its transference margin) that may be escalated to the "
+           "full model, lowest robustness first (default 3; times cps_full_factor under "
+           "--cps-full)", "int", 3, "N", minimum=0),
+    Option("cps-margin", "transference margin: a surrogate 'satisfied' counts only when "
+           "its robustness exceeds it; overrides every marker's margin and the margin "
+           "learned from full runs (default: learned)", "float", None, "RHO", minimum=0.0),
     Option("cps-campaign", "campaign mode: run N surrogate examples per stl test past "
            "the first violation, collect the distinct violations, and write the table "
            "and the margin-space figure (also when interrupted)", "int", None, "N",
@@ -118,6 +125,8 @@ class Settings:
     store: Path = _DEFAULTS["store"]
     stl_backend: str = _DEFAULTS["stl_backend"]
     full_timeout: float = _DEFAULTS["full_timeout"]
+    escalate_budget: int = _DEFAULTS["escalate_budget"]
+    margin: float | None = _DEFAULTS["margin"]
     conformance: int = _DEFAULTS["conformance"]
     full_factor: int = _DEFAULTS["full_factor"]
     campaign: int | None = _DEFAULTS["campaign"]

@@ -81,6 +81,7 @@ class Kind(Name):
     MISSED_VIOLATION = "missed_violation"
     FULL_ERROR = "full_error"
     SURROGATE_ONLY = "surrogate_only"
+    UNDECIDED = "undecided"    # satisfied, but near misses within δ went unchecked
 
 
 class EntryKind(Name):
@@ -133,6 +134,9 @@ HEADLINES: dict[Kind, str] = {
     Kind.FULL_ERROR: "property violated on the surrogate; the full-model run failed",
     Kind.MISSED_VIOLATION: "missed violation: the full model violates the property where "
                            "the surrogate is satisfied",
+    Kind.UNDECIDED: "undecided: the surrogate satisfies the property, but not by more than "
+                    "its error on some configurations, and the full model was not asked "
+                    "about all of them",
 }
 
 

@@ -34,6 +34,7 @@ from .results import CpsResult, SliceInfo, Verdict
 from .search import Search
 from .store import Store, new_entry
 from .system import System
+from .transference import Margin, escalate_near
 
 Progress = Callable[[int, float], None]
 
@@ -53,6 +54,8 @@ class CheckRequest:
     conformance: int = 0               # configurations of the conformance sample
     campaign: int | None = None        # examples of a campaign, or None
     skip_full: str | None = None       # why the full model is not run, or None
+    near_budget: int = 3               # near misses the full model may be asked about
+    margin: float | None = None        # a transference margin δ set by the user
     full_timeout: float = 300.0
     stl_backend: str = "auto"
     artifacts: Path | None = None      # where counterexample files go, or None
@@ -74,6 +77,7 @@ class Checked:
     result: CpsResult
     entries: list[dict[str, Any]] = field(default_factory=list)  # for the store
     problems: list[str] = field(default_factory=list)            # warnings to show
+    margins: dict[str, Any] = field(default_factory=dict)        # learned δ, for the store
     notes: list[str] = field(default_factory=list)               # summary notes
     error: BaseException | None = None
     interrupted: bool = False
@@ -97,6 +101,7 @@ class Pipeline:
                                stl_backend=request.stl_backend,
                                full_timeout=request.full_timeout)
         self.search: Search | None = None
+        self.margin = Margin(fixed=request.margin)   # the stored one, once replay loads it
         self.out = Checked(CpsResult(
             nodeid=request.nodeid, formula=request.formula, name=request.name,
             system=request.system.name, slice=SliceInfo.from_slice(self.harness.slice),
@@ -120,13 +125,16 @@ class Pipeline:
                 self.harness.verify_skipping(cex or self.best_so_far()[0])
             if cex is not None:
                 self._escalate(cex, interrupted=out.interrupted)
-            elif self.request.conformance > 0 and not res.violated:
-                self._conform()
+            elif not res.violated and not out.interrupted:
+                self._near_misses()
+                if self.request.conformance > 0:
+                    self._conform()
         except CpsError as exc:
             self._failed(exc)
         finally:
             if res.surrogate is not None:
                 res.surrogate.seconds = self.harness.surrogate_seconds
+            self._keep_margin()
         return out
 
     def best_so_far(self) -> tuple[dict[str, Any] | None, float | None]:
@@ -141,6 +149,8 @@ class Pipeline:
             return None
         loaded = self.store.load(self.request.nodeid, self.request.formula)
         self.out.problems.extend(loaded.problems)
+        self.margin = Margin.from_dict(loaded.margins.get(self.request.formula),
+                                       fixed=self.request.margin)
         found = replay(self.harness, loaded.entries, self.request.nodeid)
         self.out.problems.extend(found.problems)
         self.out.entries.extend(found.updates)
@@ -170,6 +180,8 @@ class Pipeline:
                        "interrupted (Ctrl-C)" if interrupted else self.request.skip_full)
         res.counterexample, res.full = dict(cex), run.verdict
         surrogate = res.surrogate.robustness if res.surrogate else None
+        if run.trace is not None:
+            self.margin.learn(surrogate, run.verdict.robustness)
         self.out.entries.append(new_entry(
             self.request.formula, cex, entry_kind(run.verdict.verdict), surrogate=surrogate,
             full=run.verdict.verdict, full_robustness=run.verdict.robustness,
@@ -185,6 +197,8 @@ class Pipeline:
             self.harness.verify_skipping(config)
         found = conformance.conform(self.harness, configs)
         res.agreement = found.agreement()
+        for row in found.judged:
+            self.margin.learn(row["surrogate"], row["full"])
         for row in found.missed:
             self.out.entries.append(new_entry(
                 req.formula, row["config"], EntryKind.MISSED, surrogate=row["surrogate"],
@@ -224,6 +238,31 @@ class Pipeline:
         if found.counterexample is not None and found.full is not None:
             self._evidence(found.counterexample, FullRun(found.full, found.full_trace))
         return True
+
+    def _near_misses(self) -> None:
+        """A surrogate "satisfied" is a pass only past the margin δ: the near
+        misses within it go to the full model (``transference.py``)."""
+        req, res = self.request, self.out.result
+        if req.skip_full is not None or self.search is None:
+            return  # no full model to ask (or a failing replay decided already)
+        budget = req.near_budget
+        found = escalate_near(self.harness, self.search.outcome.near, self.margin, budget)
+        res.transference = found.summary(self.margin, budget)
+        if found.missed is not None:
+            row = found.missed
+            res.missed = row
+            res.counterexample = dict(row["config"])
+            res.full = Verdict(FullVerdict.CONFIRMED, robustness=row["full"],
+                               reason=f"a near miss within {self.margin.describe()}: the "
+                                      f"surrogate satisfies it by {row['surrogate']:.4g}")
+            self.out.entries.append(new_entry(
+                req.formula, row["config"], EntryKind.MISSED, surrogate=row["surrogate"],
+                full=FullVerdict.CONFIRMED, full_robustness=row["full"]))
+
+    def _keep_margin(self) -> None:
+        """What was learned of δ goes to the store (and so to later runs)."""
+        if self.margin.pairs:
+            self.out.margins[self.request.formula] = self.margin.to_dict()
 
     # -- helpers ------------------------------------------------------------------
     def _evidence(self, cex: dict[str, Any], run: FullRun) -> None:

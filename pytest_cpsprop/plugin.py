@@ -129,7 +129,8 @@ def pytest_runtest_makereport(item: pytest.Item, call):
         checked = item.stash.get(CHECKED, None)
         if checked is not None:
             report.__dict__[REPORT_KEY] = {"result": checked.result.to_dict(),
-                                           "entries": checked.entries}
+                                           "entries": checked.entries,
+                                           "margins": checked.margins}
     return report
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 from . import results as R
 from .failures import CheckError
-from .outcomes import HEADLINES
+from .outcomes import HEADLINES, Kind
 from .results import plain
 
 SCHEMA_VERSION = 1
@@ -69,8 +69,13 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
     if sur is not None:
         lines.append(verdict_line("surrogate", sur) + f"  [{res.examples} examples]")
     lines.append(verdict_line("full", res.full))
+    if res.transference:
+        t = res.transference
+        lines.append(f"  transference: {t['line']}; {t['escalated']} near misses escalated "
+                     f"(budget {t['budget']}), {t['undecided']} left within the margin")
     if res.counterexample is not None:
-        how = "worst of the campaign" if res.campaign else (
+        how = "worst of the campaign" if res.campaign else \
+            "a near miss the full model violates" if res.missed else (
             "from the store" if sur is not None and sur.reason.startswith("stored")
             else "found by the conformance sample" if sur is not None
             and sur.reason.startswith("found by the conformance") else "shrunk")
@@ -143,7 +148,7 @@ def counterexample_blocks(results: Iterable[R.CpsResult]) -> list[str]:
     """Details of every violation, also for tests that are expected to fail."""
     out = []
     for r in results:
-        if r.violated or (r.agreement and r.agreement.get("missed")):
+        if r.violated or r.outcome in (Kind.MISSED_VIOLATION, Kind.UNDECIDED):
             out.append(f"{r.nodeid}")
             out.append(failure_message(r))
     return out
@@ -168,6 +173,7 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
             "counterexample": d["counterexample"],
             "agreement": _agreement(r.agreement),
             "campaign": r.campaign,
+            "transference": d["transference"],
             "replays": d["replays"],
             "distinct": d["distinct"],
             "seed": r.seed,

@@ -103,6 +103,10 @@ class CpsResult:
     distinct: list[dict[str, Any]] = field(default_factory=list)
     best_robustness: float | None = None
     campaign: dict[str, Any] | None = None
+    #: the surrogate's transference margin and what escalating near misses found
+    transference: dict[str, Any] | None = None
+    #: a configuration the full model violates where the surrogate is satisfied
+    missed: dict[str, Any] | None = None
 
     @property
     def violated(self) -> bool:
@@ -113,10 +117,11 @@ class CpsResult:
         """The kind this result stands for: ``passed``, or how it failed."""
         if self.error:
             return Kind.ERROR
-        if self.agreement and self.agreement.get("missed"):
+        if self.missed or (self.agreement and self.agreement.get("missed")):
             return Kind.MISSED_VIOLATION
         if not self.violated:
-            return Kind.PASSED
+            undecided = self.transference and self.transference.get("undecided")
+            return Kind.UNDECIDED if undecided else Kind.PASSED
         return kind_of_violation(self.full.verdict if self.full else None)
 
     def to_dict(self) -> dict[str, Any]:

@@ -44,6 +44,9 @@ class Outcome:
     best_robustness: float = math.inf
     first_violation_s: float | None = None
     violations: list[tuple[dict[str, Any], float]] = field(default_factory=list)
+    #: the satisfying configurations of lowest robustness, lowest first: the
+    #: near misses a surrogate verdict is least sure of (``transference.py``)
+    near: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
     crash: SimulationError | CpsError | None = None
     interrupted: bool = False
 
@@ -84,6 +87,8 @@ class Search:
             out.best_config = dict(config)
         self._starts = sorted([*self._starts, (dict(config), rho)],
                               key=lambda s: s[1])[:3]
+        if rho >= 0 and (len(out.near) < NEAR or rho < out.near[-1][0]):
+            _keep_near(out.near, rho, config)
         if self.progress is not None:
             self.progress(out.examples, out.best_robustness)
         return judgement
@@ -199,7 +204,7 @@ class Search:
         seen: set[tuple] = set()
 
         def on_run(config, judgement):
-            key = tuple(sorted((k, _rounded(v)) for k, v in config.items()))
+            key = _key(config)
             if judgement.violated and key not in seen:
                 seen.add(key)
                 self.outcome.violations.append((dict(config), judgement.robustness))
@@ -216,6 +221,25 @@ class Search:
         finally:
             out.seconds = time.perf_counter() - started
         return out
+
+
+#: near misses kept per search: more than any escalation budget needs
+NEAR = 64
+
+
+def _keep_near(near: list[tuple[float, dict[str, Any]]], rho: float,
+               config: Mapping[str, Any]) -> None:
+    """Insert a near miss in robustness order; one entry per distinct configuration."""
+    key = _key(config)
+    if any(_key(c) == key for _, c in near):
+        return
+    i = next((k for k, (r, _) in enumerate(near) if r > rho), len(near))
+    near.insert(i, (rho, dict(config)))
+    del near[NEAR:]
+
+
+def _key(config: Mapping[str, Any]) -> tuple[Any, ...]:
+    return tuple(sorted((k, _rounded(v)) for k, v in config.items()))
 
 
 def _rounded(v: Any) -> Any:

@@ -87,6 +87,7 @@ def get_system(request: pytest.FixtureRequest, spec: StlSpec) -> System:
 def request_for(nodeid: str, spec: StlSpec, system: System, s: Settings) -> CheckRequest:
     """What a marked test asks for, with the options' precedence applied."""
     budget = s.pick("max_examples", spec.max_examples) or 100
+    near = s.pick("escalate_budget", spec.escalate_budget)
     skip_full = ("--cps-no-escalate" if s.no_escalate else
                  "escalate=False on the marker" if not spec.escalate else None)
     return CheckRequest(
@@ -95,6 +96,8 @@ def request_for(nodeid: str, spec: StlSpec, system: System, s: Settings) -> Chec
         profile=s.profile,
         conformance=s.pick("conformance", spec.conformance) if s.full else 0,
         campaign=s.campaign, skip_full=skip_full,
+        near_budget=near * s.full_factor if s.full else near,
+        margin=s.pick("margin", spec.margin),
         full_timeout=s.pick("full_timeout", spec.full_timeout),
         stl_backend=s.stl_backend, artifacts=s.artifacts,
         campaign_root=s.store.parent / "artifacts")
@@ -213,10 +216,12 @@ def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None)
     result = CpsResult.from_dict(data["result"])
     state.results.append(result)
     entries = data.get("entries") or []
-    if entries:
-        path, problems = Store(state.settings.store).record(result.nodeid, entries)
+    margins = data.get("margins") or {}
+    if entries or margins:
+        path, problems = Store(state.settings.store).record(result.nodeid, entries, margins)
         state.notes.update(problems)
-        state.store_paths[result.nodeid] = str(path)
+        if entries:  # a learned margin alone is not news worth a summary line
+            state.store_paths[result.nodeid] = str(path)
 
 
 def terminal_summary(tr: Any, state: RunState) -> None:

@@ -22,7 +22,7 @@ import os
 import re
 import tempfile
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,8 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 class LoadResult:
     entries: list[dict[str, Any]]
     problems: list[str]
+    #: the learned transference margin of each property (``transference.Margin``)
+    margins: dict[str, Any] = field(default_factory=dict)
 
 
 def file_name(nodeid: str) -> str:
@@ -74,12 +76,16 @@ class Store:
         main = self.path_for(nodeid)
         entries: list[dict[str, Any]] = []
         problems: list[str] = []
+        margins: dict[str, Any] = {}
         # The side file holds what was found while the main file was unreadable.
         for path in (main, _recovered(main)):
             if not path.exists():
                 continue
             data, trouble = _read(path)
             problems.extend(trouble)
+            stored = data.get("transference") if data else None
+            if isinstance(stored, dict):
+                margins.update(stored)
             for i, entry in enumerate(data.get("entries", []) if data else []):
                 bad = _entry_problem(entry)
                 if bad:
@@ -87,18 +93,20 @@ class Store:
                     continue
                 if prop is None or entry["property"] == prop:
                     entries.append(entry)
-        return LoadResult(entries, problems)
+        return LoadResult(entries, problems, margins)
 
     # -- writing --------------------------------------------------------------
-    def record(self, nodeid: str, entries: list[dict[str, Any]]) -> tuple[Path, list[str]]:
-        """Add or update ``entries`` (matched by key); returns the file written
-        and the problems seen.
+    def record(self, nodeid: str, entries: list[dict[str, Any]],
+               margins: dict[str, Any] | None = None) -> tuple[Path, list[str]]:
+        """Add or update ``entries`` (matched by key) and the learned
+        ``margins`` (by property); returns the file written and the problems
+        seen.
 
         A file that cannot be read as a store is never overwritten: the new
         entries go to a side file next to it (read back by :meth:`load`), so
         nothing is lost either way.
         """
-        if not entries:
+        if not entries and not margins:
             return self.path_for(nodeid), []
         self.root.mkdir(parents=True, exist_ok=True)
         path = self.path_for(nodeid)
@@ -118,8 +126,12 @@ class Store:
                 else:
                     current[e["key"]] = e
                     order.append(e["key"])
-            doc = {"version": VERSION, "nodeid": nodeid,
-                   "entries": [current[k] for k in order]}
+            doc: dict[str, Any] = {"version": VERSION, "nodeid": nodeid,
+                                   "entries": [current[k] for k in order]}
+            kept = data.get("transference")
+            learned = {**(kept if isinstance(kept, dict) else {}), **(margins or {})}
+            if learned:
+                doc["transference"] = plain(learned)
             _atomic_write(path, doc)
         return path, problems
 

@@ -227,7 +227,15 @@ def test_conformance_in_full_mode_reports_agreement_and_missed_violations(toy):
 
 
 def test_no_conformance_outside_full_mode(toy):
+    """Without --cps-full no conformance sample runs (test_patched_agrees fails:
+    no agreement); the optimistic surrogate's bug is still caught, by the
+    near misses within its transference margin, escalated to the full model."""
     toy.makepyfile(CONFORMANCE)
     result = toy.runpytest("--cps-report=report.json")
-    result.assert_outcomes(failed=1, passed=1)  # test_patched_agrees fails: no agreement
-    assert report(toy)["test_optimistic_surrogate_misses_the_bug"]["agreement"] is None
+    result.assert_outcomes(failed=2)
+    tests = report(toy)
+    assert tests["test_patched_agrees"]["agreement"] is None
+    miss = tests["test_optimistic_surrogate_misses_the_bug"]
+    assert miss["agreement"] is None
+    assert miss["kind"] == "missed_violation"
+    assert miss["transference"]["missed"] is True

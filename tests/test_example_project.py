@@ -33,8 +33,13 @@ def test_main_job_finds_confirms_and_stores_the_bug_and_the_patch_holds(tmp_path
         "full       confirmed",
     ]:
         assert line in out, line
-    [path] = store.glob("*.yaml")
+    [path] = [p for p in store.glob("*.yaml") if "flawed" in p.name]
     [entry] = yaml.safe_load(path.read_text())["entries"]
+    # the patched tests store no counterexample, only what their near misses
+    # taught of the surrogate's error (the transference margin)
+    for other in set(store.glob("*.yaml")) - {path}:
+        doc = yaml.safe_load(other.read_text())
+        assert doc["entries"] == [] and doc["transference"], other.name
     cex = entry["config"]
     assert entry["kind"] == "confirmed" and cex["patched"] is False
     # The shrunk counterexample is the bug: critical battery outside the band.

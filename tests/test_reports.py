@@ -155,10 +155,11 @@ def test_xdist_gives_the_same_verdicts_as_a_serial_run(toy):
     assert serial.ret == parallel.ret == 1
     a, b = load(toy.path / "serial.json"), load(toy.path / "xdist.json")
     assert _verdicts(a) == _verdicts(b)
-    # The controller alone wrote the store: one file per failing test, all entries kept.
+    # The controller alone wrote the store: one file per failing test, all entries
+    # kept, and one for the passing test with the transference margin it learned.
     files1 = sorted(p.name for p in (toy.path / "s1").glob("*.yaml"))
     files2 = sorted(p.name for p in (toy.path / "s2").glob("*.yaml"))
-    assert files1 == files2 and len(files1) == 3
+    assert files1 == files2 and len(files1) == 4
     parallel.stdout.fnmatch_lines(["*= cpsprop =*"])
     assert parallel.stdout.str().count("= cpsprop =") == 1
 

@@ -1,0 +1,151 @@
+"""The transference margin: a surrogate "satisfied" counts only past the
+surrogate's own error, near misses go to the full model, and a test that
+cannot tell says so."""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+
+import pytest
+
+from pytest_cpsprop import decide
+from pytest_cpsprop.transference import SAFETY, Margin
+
+OPTIMISTIC = textwrap.dedent('''
+    import pytest
+    from toy_plant import ReducedTank, tank_system
+
+    class OptimisticTank(ReducedTank):
+        """Drains twice as fast as the real tank: it hides overfilling."""
+        name = "optimistic_tank"
+        def step(self, t, bus):
+            self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
+            return {"level": self.level}
+
+    @pytest.fixture
+    def optimistic():
+        return tank_system(patched=False, stand_in=OptimisticTank)
+''')
+
+
+def test_margin_is_unknown_until_a_pair_is_seen_then_twice_the_largest_error():
+    m = Margin()
+    assert math.isinf(m.delta) and "unknown" in m.describe()
+    m.learn(0.5, 0.4)
+    m.learn(1.0, 1.3)
+    m.learn(None, 1.0)            # a fault: nothing to learn
+    m.learn(float("inf"), 1.0)    # not a number one can subtract
+    assert m.pairs == 2
+    assert m.max_error == pytest.approx(0.3)
+    assert m.delta == pytest.approx(SAFETY * 0.3)
+    assert Margin(fixed=0.01).delta == 0.01   # the user's δ wins
+
+
+def test_a_stored_margin_that_cannot_be_read_starts_afresh():
+    assert Margin.from_dict({"pairs": 3, "max_error": 0.2}).delta == pytest.approx(0.4)
+    for bad in (None, [], {"pairs": "x"}, {"pairs": 1, "max_error": -1.0},
+                {"pairs": 1, "max_error": float("nan")}):
+        assert math.isinf(Margin.from_dict(bad).delta), bad
+
+
+def test_near_misses_of_an_optimistic_surrogate_reveal_the_missed_violation(toy):
+    toy.makeconftest(toy.path.joinpath("conftest.py").read_text() + OPTIMISTIC)
+    toy.makepyfile(test_near=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="optimistic", max_examples=40,
+                         escalate_budget=10)
+        def test_rim():
+            pass
+    '''))
+    result = toy.runpytest("-p", "no:cacheprovider", "--cps-report=r.json")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines([
+        "*missed violation: the full model violates the property where the surrogate is "
+        "satisfied*",
+        "*transference: margin δ* near misses escalated (budget 10), * left within the "
+        "margin*",
+        "*counterexample (a near miss the full model violates*"])
+    [test] = json.loads((toy.path / "r.json").read_text())["tests"]
+    t = test["transference"]
+    assert test["kind"] == "missed_violation" and t["missed"] is True
+    assert 1 <= t["escalated"] <= 10 and t["pairs"] == t["escalated"]
+
+
+def test_a_near_miss_left_unchecked_makes_the_test_undecided(toy):
+    """With no budget and nothing known of the surrogate's error, the plugin
+    cannot call the tank safe: undecided, not passed."""
+    toy.makepyfile(test_und=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=20,
+                         escalate_budget=0)
+        def test_rim():
+            pass
+    '''))
+    result = toy.runpytest("-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines([
+        "*undecided: the surrogate satisfies the property, but not by more than its error*",
+        "*transference: margin δ unknown (no full run yet); 0 near misses escalated "
+        "(budget 0), * left within the margin*"])
+
+
+def test_the_learned_margin_is_kept_and_a_later_run_starts_from_it(toy):
+    toy.makepyfile(test_keep=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=20)
+        def test_rim(cps_result):
+            assert cps_result.transference["undecided"] == 0
+    '''))
+    first = toy.runpytest("-p", "no:cacheprovider", "--cps-report=1.json")
+    first.assert_outcomes(passed=1)
+    second = toy.runpytest("-p", "no:cacheprovider", "--cps-report=2.json")
+    second.assert_outcomes(passed=1)
+    t1 = json.loads((toy.path / "1.json").read_text())["tests"][0]["transference"]
+    t2 = json.loads((toy.path / "2.json").read_text())["tests"][0]["transference"]
+    assert t1["pairs"] >= 1 and t1["delta"] is not None
+    assert t2["pairs"] >= t1["pairs"]          # started from the stored pairs
+    assert t2["max_error"] >= t1["max_error"]
+
+
+def test_a_margin_given_on_the_marker_is_used_and_not_stored(toy):
+    toy.makepyfile(test_fixed=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=20,
+                         margin=0.0)
+        def test_rim(cps_result):
+            t = cps_result.transference
+            assert t["fixed"] and t["delta"] == 0.0 and t["escalated"] == 0
+    '''))
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(passed=1)
+    assert not list((toy.path / ".cpsprop" / "store").glob("*.yaml"))
+
+
+def test_decide_audits_the_policy_one_configuration_at_a_time(pytester):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from toy_plant import ReducedTank, tank_system
+
+    class Optimistic(ReducedTank):
+        name = "optimistic_tank"
+
+        def step(self, t, bus):
+            self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
+            return {"level": self.level}
+
+    system = tank_system(patched=False, stand_in=Optimistic)
+    config = {"level0": 5.0, "setpoint": 9.5, "gain": 2.0}   # overfills for real
+    unknown = decide(system, "always(level < 10.0)", config)
+    assert unknown.surrogate.verdict == "satisfied"
+    assert unknown.escalated is not None and "near miss" in unknown.escalated
+    assert unknown.full is not None and unknown.final == "violated"
+    trusting = decide(system, "always(level < 10.0)", config, margin=0.0)
+    assert trusting.final == "satisfied" and trusting.full is None
+    assert trusting.escalated is None
