@@ -277,6 +277,11 @@ def surrogate_vs_full(n_configs: int, store: Path) -> dict[str, Any]:
 def stl_eval(repeats: int) -> dict[str, Any]:
     import stl_eval as bench
 
+    from pytest_cpsprop import stl
+
+    problem = stl.rtamt_problem()
+    if problem is not None:  # rtamt is optional (Python < 3.13): nothing to compare with
+        return {"skipped": f"rtamt is not available: {problem}", "seeds": {}}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # antlr4 under rtamt
         row = bench.measure(10_000, repeats)
@@ -661,7 +666,9 @@ def summary(report: dict[str, Any]) -> str:
         lines.append(f"                    surrogate runs back to back {_fmt(b['surrogate_s'])} s: "
                      f"ratio {b['ratio']:.1f}; stepped every tick {_fmt(s['stepped_s'])} s")
     s = report.get("stl_eval")
-    if s:
+    if s and "skipped" in s:
+        lines.append(f"stl_eval            skipped: {s['skipped']}")
+    elif s:
         lines.append(f"stl_eval            rtamt {_fmt(s['rtamt_s'])} s, numpy "
                      f"{_fmt(s['fast_s'])} s on {s['samples']} samples: ratio "
                      f"{s['ratio']:.0f}, max |diff| {_fmt(s['max_abs_diff'])}")

@@ -18,6 +18,9 @@ from typing import Any
 
 import pytest
 
+from .stl import rtamt_problem
+from .stl.rtamt_bridge import INSTALL_HINT
+
 BACKENDS = ("auto", "numpy", "rtamt")
 
 
@@ -25,7 +28,7 @@ BACKENDS = ("auto", "numpy", "rtamt")
 class Option:
     name: str            # without the leading dashes, e.g. "cps-full"
     help: str
-    kind: str            # "bool" | "int" | "float" | "path" | "choice" | "seed"
+    kind: str            # "bool" | "int" | "float" | "path" | "choice" | "backend" | "seed"
     default: Any = None
     metavar: str | None = None
     minimum: float | None = None
@@ -68,8 +71,10 @@ OPTIONS = (
            "of every counterexample, and campaign figures, under DIR", "path", None, "DIR"),
     Option("cps-store", "directory of the counterexample store, relative to the rootdir",
            "path", ".cpsprop/store", "DIR"),
-    Option("cps-stl-backend", "STL evaluator: auto (numpy where supported, else rtamt), "
-           "numpy, or rtamt", "choice", "auto", "NAME", choices=BACKENDS),
+    Option("cps-stl-backend", "STL evaluator: auto or numpy (the plugin's own engine, "
+           "which evaluates every operator), or rtamt (the reference; needs the extra "
+           "pytest-cpsprop[rtamt], Python < 3.13)", "backend", "auto", "NAME",
+           choices=BACKENDS),
     Option("cps-full-timeout", "wall-clock seconds one full-model run may take (> 0)",
            "float", 300.0, "SECONDS", minimum=0.001),
     Option("cps-conformance", "configurations in the --cps-full conformance sample "
@@ -210,6 +215,17 @@ def _choice(opt: Option, raw: Any, source: str) -> str:
     return value
 
 
+def _backend(opt: Option, raw: Any, source: str) -> str:
+    """A backend choice; ``rtamt`` only where rtamt can be imported."""
+    value = _choice(opt, raw, source)
+    if value == "rtamt":
+        problem = rtamt_problem()
+        if problem is not None:
+            raise pytest.UsageError(f"{source}: the rtamt backend cannot be used: {problem}; "
+                                    f"{INSTALL_HINT}")
+    return value
+
+
 def _path(opt: Option, raw: Any, source: str) -> str:
     value = str(raw).strip()
     if not value:
@@ -221,5 +237,6 @@ _CONVERT: dict[str, _Converter] = {
     "int": _number(int, "an integer"),
     "float": _number(float, "a number"),
     "choice": _choice,
+    "backend": _backend,
     "path": _path,
 }

@@ -9,16 +9,25 @@ configuration.
 A property is violated when its robustness at time 0 is negative. The
 instant of violation reported to users is the first sample at which the body
 of an outermost ``always`` is negative (for other shapes, time 0).
+
+The robustness a judgement carries is always a finite number: it steers the
+search (``hypothesis.target`` refuses anything else) and goes into reports.
+An empty window gives +-inf (``always[5:10]`` on a shorter trace holds
+vacuously), which becomes the largest finite float of the same sign, so the
+verdict and the order are kept; NaN cannot come out of the evaluator (see
+``stl.evaluate``), and if it ever did it would be a ``PropertyError``, never a
+verdict.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .errors import TraceError
+from .errors import PropertyError, TraceError
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -74,7 +83,7 @@ class Oracle:
         _check_finite(cols, self.property.identifiers, trace)
         if self._body is None:
             signal = self.evaluator.robustness(cols)
-            rho = float(signal[0])
+            rho = self._finite(float(signal[0]))
             return Judgement(robustness=rho, signal=signal,
                              first_violation_s=0.0 if rho < 0 else None)
         # An outermost always at time 0 is the minimum of its body over the
@@ -83,16 +92,24 @@ class Oracle:
         lo, hi = self._window
         window = body[lo:hi]
         if not len(window):  # a trace too short for the window: the full semantics
-            rho = float(self.evaluator.robustness(cols)[0])
+            rho = self._finite(float(self.evaluator.robustness(cols)[0]))
             return Judgement(robustness=rho, signal=None,
                              first_violation_s=0.0 if rho < 0 else None, body=body)
-        rho = float(window.min())
-        if math.isnan(rho):  # the engine's own semantics decide
-            rho = float(self.evaluator.robustness(cols)[0])
+        rho = self._finite(float(window.min()))
         first = None
         if rho < 0:
             first = float((window < 0).argmax() + lo) * self.period
         return Judgement(robustness=rho, signal=None, first_violation_s=first, body=body)
+
+
+    def _finite(self, rho: float) -> float:
+        """``rho`` as the finite number a judgement carries (see the module)."""
+        if math.isnan(rho):
+            raise PropertyError(f"property {self.property.text!r} has no robustness (NaN) "
+                                f"on this trace; please report this as a bug")
+        if math.isinf(rho):
+            return math.copysign(sys.float_info.max, rho)
+        return rho
 
 
 def _always_window(prop: Any, period: float) -> tuple[int, int | None]:

@@ -6,6 +6,7 @@ made of the toy tank system in ``toy_plant.py`` plus a test file.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from pathlib import Path
 
@@ -18,7 +19,10 @@ import numpy  # noqa: F401
 import pytest
 import yaml  # noqa: F401
 
-with warnings.catch_warnings():  # antlr4's runtime imports the deprecated typing.io
+# rtamt is optional (the extra `rtamt`); its antlr4 4.7 runtime imports the
+# deprecated typing.io, which is gone on Python 3.13. Where it does not import,
+# the tests that need it skip (see pytest_cpsprop.stl.rtamt_problem).
+with warnings.catch_warnings(), contextlib.suppress(ImportError):
     warnings.simplefilter("ignore", DeprecationWarning)
     import rtamt  # noqa: F401
 

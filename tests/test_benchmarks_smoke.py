@@ -39,8 +39,10 @@ def finite(x) -> bool:
 def check_machine(m) -> None:
     assert isinstance(m["cores"], int) and m["cores"] >= 1
     assert m["python"].count(".") == 2
-    for name in ("numpy", "hypothesis", "rtamt", "pybullet", "pytest"):
+    for name in ("numpy", "hypothesis", "pybullet", "pytest"):
         assert isinstance(m["packages"][name], str), name
+    # rtamt is optional (the extra `rtamt`, Python < 3.13)
+    assert isinstance(m["packages"]["rtamt"], str) or m["packages"]["rtamt"] is None
 
 
 def run_benchmark(tmp_path, *args: str) -> dict:
@@ -79,6 +81,9 @@ def check_surrogate_vs_full(s) -> None:
 
 
 def check_stl_eval(s) -> None:
+    if "skipped" in s:  # no rtamt to compare with on this Python
+        assert "rtamt" in s["skipped"]
+        return
     assert positive(s["rtamt_s"]) and positive(s["fast_s"]) and positive(s["ratio"])
     assert finite(s["max_abs_diff"]) and s["max_abs_diff"] >= 0
 

@@ -2,6 +2,7 @@
 
 import pytest
 
+from pytest_cpsprop import stl
 from pytest_cpsprop.options import OPTIONS
 
 
@@ -63,6 +64,8 @@ def test_plugin_can_be_disabled(toy):
     assert "cpsprop:" not in result.stdout.str()
 
 
+@pytest.mark.skipif(not stl.rtamt_available(),
+                    reason=f"rtamt does not import here: {stl.rtamt_problem()}")
 def test_stl_backend_choice_reaches_the_result(toy):
     toy.makepyfile("""
         import pytest

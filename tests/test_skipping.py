@@ -10,6 +10,7 @@ way a component can break the protocol.
 
 from __future__ import annotations
 
+import math
 import random
 import sys
 import textwrap
@@ -348,7 +349,9 @@ def test_oracle_verdict_from_the_body_equals_the_whole_property():
             trace = Trace(period=0.1, signals=cols, config={}, fidelity="surrogate",
                           components=())
             judged = Oracle(prop, 0.1, ()).judge(trace)
-            whole = prop.compile(0.1).robustness(cols)[0]
+            whole = float(prop.compile(0.1).robustness(cols)[0])
+            if math.isinf(whole):  # an empty window: the oracle's finite stand-in for +-inf
+                whole = math.copysign(sys.float_info.max, whole)
             assert judged.robustness == whole, (text, n)
 
 

@@ -282,7 +282,10 @@ class _Parser:
         token = self.token
         before = self.tokens[self.i - 1] if self.i and blame_before else None
         if token.kind == "EOF":
-            self.fail(token, "the property ends here" + (f" ({expected})" if expected else ""),
+            missing = re.fullmatch(r"expected `(.)`", expected)
+            problem = (f"missing '{missing.group(1)}' at '<EOF>'" if missing
+                       else "the property ends here")
+            self.fail(token, problem,
                       "the property ends too early: an operand or a `)` is missing")
         if token.kind == "BOOL":
             self.fail(token, f"`{token.text}` is not a formula",
@@ -485,8 +488,7 @@ def _check_tokens(text: str, tokens: list[Token]) -> None:
         kind = token.kind
         if kind == "ASSIGN":
             if previous is not None and previous.text == "!" and previous.end == token.start:
-                fail("`!=` is not an operator here", "write not-equal as `!==` (rtamt's "
-                     "syntax)", previous)
+                fail("`!=` is not an rtamt operator", "rtamt writes not-equal as `!==`")
             fail("`=` is an assignment in rtamt", "compare with `==`; a property is a "
                  "single formula")
         elif kind in ("FILE", "SEMICOLON"):
