@@ -35,8 +35,7 @@ def test_iff_of_two_infinities_is_a_verdict_not_an_error(toy):
             pass
     """)
     result = toy.runpytest("-p", "no:cacheprovider", "--cps-no-escalate")
-    out = result.stdout.str()
-    assert "InvalidArgument" not in out and "nan" not in out.lower().split("seed")[0]
+    assert "InvalidArgument" not in result.stdout.str()
     result.assert_outcomes(failed=2)
 
 

@@ -79,9 +79,9 @@ def rtamt_problem() -> str | None:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"antlr4.*")
         warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"rtamt.*")
-        try:
+        try:  # rtamt first: without it, "No module named 'rtamt'" is the reason
+            import rtamt  # noqa: F401, I001
             import antlr4  # noqa: F401
-            import rtamt  # noqa: F401
         except Exception as exc:  # ImportError, or whatever a broken install raises
             where = f"Python {sys.version_info.major}.{sys.version_info.minor}"
             return f"importing rtamt fails on {where} ({type(exc).__name__}: {exc})"
