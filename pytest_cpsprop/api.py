@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .component import Trace
-from .harness import Harness, Judged
+from .harness import Harness, Judged, proximity
 from .outcomes import Fidelity, RunVerdict
 from .pipeline import Checked, CheckRequest, Progress, run_check
 from .results import CpsResult
@@ -91,23 +91,32 @@ def simulate(system: System, config: Mapping[str, Any], *, fidelity: str = "full
 
 
 def decide(system: System, property: str | Property, config: Mapping[str, Any], *,
-           margin: float | None = None, escalate: bool = True,
-           full_timeout: float | None = None, stl_backend: str = "auto") -> Decision:
+           margin: float | None = None, guard_margins: Mapping[str, float] | None = None,
+           escalate: bool = True, full_timeout: float | None = None,
+           stl_backend: str = "auto") -> Decision:
     """What the plugin concludes of ``config``, configuration by configuration.
 
     The policy a check applies: a surrogate violation is escalated to the full
     model, which decides; a surrogate "satisfied" stands only when its
     robustness exceeds the transference margin ``margin`` (δ; None: unknown,
-    so every satisfied configuration is escalated), else the full model
-    decides. With ``escalate=False`` the surrogate's verdict is final.
+    so every satisfied configuration is escalated) and the run stayed farther
+    from each guard than that guard's margin (``guard_margins``; a guard not
+    given has an unknown margin), else the full model decides. With
+    ``escalate=False`` the surrogate's verdict is final.
     """
     harness = prepare(system, property, stl_backend=stl_backend, full_timeout=full_timeout)
     delta = math.inf if margin is None else float(margin)
-    surrogate = harness.judged_run(config)
+    surrogate = harness.judged_run(config, keep_trace=True)
+    assert surrogate.trace is not None
+    closest = proximity(surrogate.trace, harness.guards)
+    near = [g for g, p in closest.items()
+            if p < (guard_margins or {}).get(g, math.inf)]
     reason = ("the surrogate violates the property: the full model decides"
               if surrogate.violated else
               f"a near miss: robustness {surrogate.robustness:.4g} is within the margin "
-              f"{delta:.4g}" if surrogate.robustness < delta else None)
+              f"{delta:.4g}" if surrogate.robustness < delta else
+              f"near a guard: {near[0]} came within {closest[near[0]]:.4g} of its decision"
+              if near else None)
     if reason is None or not escalate:
         return Decision(surrogate.verdict, surrogate, None, None, delta)
     full = harness.judged_run(config, Fidelity.FULL)

@@ -45,6 +45,14 @@ class Component:
         (a controller). A plant integrates its inputs and writes its new state,
         which readers see on their next step: set ``feedthrough = False``; that
         is what breaks a control loop's cycle.
+    ``guards``
+        Signals among ``writes`` whose sign is one of the component's discrete
+        decisions (the signed distance of an input to a threshold the
+        component compares it with): ``inf`` until the decision is first
+        taken, then the margin of the last one. A run that comes closer to a
+        guard than the surrogate's error on that signal is checked on the full
+        model, since robustness cannot see a decision flip inside a component
+        (``docs/verdicts.md``).
     """
 
     name: str = ""
@@ -54,6 +62,7 @@ class Component:
     rate: float = 48.0
     state: tuple[str, ...] = ()
     feedthrough: bool = True
+    guards: tuple[str, ...] = ()
 
     def reset(self, config: Mapping[str, Any]) -> Mapping[str, float] | None:
         """Prepare a run for ``config``; return initial values of ``writes``."""

@@ -11,6 +11,7 @@ configuration the same way, and the surrogate's time is counted in one place.
 from __future__ import annotations
 
 import copy
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from .errors import RUN_STATE_ADVICE, SimulationError
 from .oracle import Judgement, Oracle
 from .outcomes import Fidelity, RunVerdict
 from .schedule import Schedule
+from .search import keep_near
 from .skipping import Skipper
 from .stl import Property, as_property
 from .system import System
@@ -66,6 +68,11 @@ class Harness:
         self.surrogate = Skipper(Schedule(self.slice.components, rate, system.pristine))
         self.full = Schedule(system.components, rate, system.pristine)
         self.surrogate_seconds = 0.0   # wall time of every surrogate run judged
+        #: the guards the surrogate can see (``Component.guards``), recorded on every run
+        self.guards = tuple(g for c in self.slice.components for g in c.guards)
+        #: per guard, the satisfying configurations that came closest to it
+        self.near_guards: dict[str, list[tuple[float, dict[str, Any]]]] = {
+            g: [] for g in self.guards}
 
     @property
     def backend(self) -> str:
@@ -86,7 +93,7 @@ class Harness:
                                  timeout=self.full_timeout)
         if fidelity != Fidelity.SURROGATE:
             raise ValueError(f"fidelity must be 'full' or 'surrogate', got {fidelity!r}")
-        record = None if everything else self.slice.property_signals
+        record = None if everything else (*self.slice.property_signals, *self.guards)
         return self.surrogate.run(config, seconds=self.seconds, fidelity=Fidelity.SURROGATE,
                                   record=record)
 
@@ -101,10 +108,29 @@ class Harness:
         started = time.perf_counter()
         try:
             trace = self.run(config, fidelity, everything=everything)
-            return trace, self.oracle.judge(trace)
+            judgement = self.oracle.judge(trace)
+            if self.guards and fidelity == Fidelity.SURROGATE and not judgement.violated:
+                for g, closest in proximity(trace, self.guards).items():
+                    if math.isfinite(closest):
+                        keep_near(self.near_guards[g], closest, trace.config)
+            return trace, judgement
         finally:
             if fidelity == Fidelity.SURROGATE:
                 self.surrogate_seconds += time.perf_counter() - started
+
+    def guard_errors(self, config: Mapping[str, Any], full: Trace) -> dict[str, float]:
+        """How far the surrogate's guards are from the full model's on ``config``:
+        the largest difference over the samples where both have taken the
+        decision (guards neither ever took are left out)."""
+        if not self.guards:
+            return {}
+        surrogate = self.run(config)
+        out = {}
+        for g in self.guards:
+            error = _largest_difference(surrogate.signals.get(g), full.signals.get(g))
+            if error is not None:
+                out[g] = error
+        return out
 
     def judged_run(self, config: Mapping[str, Any], fidelity: str = Fidelity.SURROGATE, *,
                    keep_trace: bool = False) -> Judged:
@@ -159,6 +185,30 @@ class Harness:
                                         Fidelity.SURROGATE)
         if problem is not None:
             raise SimulationError(problem, config=dict(config))
+
+
+def proximity(trace: Trace, names: tuple[str, ...]) -> dict[str, float]:
+    """How close a run came to each guard: the smallest |margin| it recorded."""
+    import numpy as np
+
+    out = {}
+    for g in names:
+        values = np.abs(trace.signals[g]) if g in trace.signals else np.empty(0)
+        finite = values[np.isfinite(values)]
+        out[g] = float(finite.min()) if len(finite) else math.inf
+    return out
+
+
+def _largest_difference(a: Any, b: Any) -> float | None:
+    import numpy as np
+
+    if a is None or b is None:
+        return None
+    n = min(len(a), len(b))
+    both = np.isfinite(a[:n]) & np.isfinite(b[:n])
+    if not both.any():
+        return None
+    return float(np.abs(a[:n][both] - b[:n][both]).max())
 
 
 def _first_difference(a: Trace, b: Trace) -> tuple[int, str] | None:

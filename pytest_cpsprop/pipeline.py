@@ -34,7 +34,7 @@ from .results import CpsResult, SliceInfo, Verdict
 from .search import Search
 from .store import Store, new_entry
 from .system import System
-from .transference import Margin, escalate_near
+from .transference import Margin, escalate_near, learn_guards
 
 Progress = Callable[[int, float], None]
 
@@ -102,6 +102,7 @@ class Pipeline:
                                full_timeout=request.full_timeout)
         self.search: Search | None = None
         self.margin = Margin(fixed=request.margin)   # the stored one, once replay loads it
+        self.guard_margins: dict[str, Margin] = {g: Margin() for g in self.harness.guards}
         self.out = Checked(CpsResult(
             nodeid=request.nodeid, formula=request.formula, name=request.name,
             system=request.system.name, slice=SliceInfo.from_slice(self.harness.slice),
@@ -149,8 +150,11 @@ class Pipeline:
             return None
         loaded = self.store.load(self.request.nodeid, self.request.formula)
         self.out.problems.extend(loaded.problems)
-        self.margin = Margin.from_dict(loaded.margins.get(self.request.formula),
-                                       fixed=self.request.margin)
+        stored = loaded.margins.get(self.request.formula)
+        self.margin = Margin.from_dict(stored, fixed=self.request.margin)
+        kept = stored.get("guards") if isinstance(stored, dict) else None
+        for g in self.guard_margins:
+            self.guard_margins[g] = Margin.from_dict((kept or {}).get(g))
         found = replay(self.harness, loaded.entries, self.request.nodeid)
         self.out.problems.extend(found.problems)
         self.out.entries.extend(found.updates)
@@ -182,6 +186,7 @@ class Pipeline:
         surrogate = res.surrogate.robustness if res.surrogate else None
         if run.trace is not None:
             self.margin.learn(surrogate, run.verdict.robustness)
+            learn_guards(self.harness, self.guard_margins, cex, run.trace)
         self.out.entries.append(new_entry(
             self.request.formula, cex, entry_kind(run.verdict.verdict), surrogate=surrogate,
             full=run.verdict.verdict, full_robustness=run.verdict.robustness,
@@ -246,8 +251,9 @@ class Pipeline:
         if req.skip_full is not None or self.search is None:
             return  # no full model to ask (or a failing replay decided already)
         budget = req.near_budget
-        found = escalate_near(self.harness, self.search.outcome.near, self.margin, budget)
-        res.transference = found.summary(self.margin, budget)
+        found = escalate_near(self.harness, self.search.outcome.near, self.margin, budget,
+                              self.guard_margins)
+        res.transference = found.summary(self.margin, self.guard_margins, budget)
         if found.missed is not None:
             row = found.missed
             res.missed = row
@@ -261,8 +267,10 @@ class Pipeline:
 
     def _keep_margin(self) -> None:
         """What was learned of δ goes to the store (and so to later runs)."""
-        if self.margin.pairs:
-            self.out.margins[self.request.formula] = self.margin.to_dict()
+        guards = {g: m.to_dict() for g, m in self.guard_margins.items() if m.pairs}
+        if self.margin.pairs or guards:
+            self.out.margins[self.request.formula] = {**self.margin.to_dict(),
+                                                      **({"guards": guards} if guards else {})}
 
     # -- helpers ------------------------------------------------------------------
     def _evidence(self, cex: dict[str, Any], run: FullRun) -> None:

@@ -88,7 +88,7 @@ class Search:
         self._starts = sorted([*self._starts, (dict(config), rho)],
                               key=lambda s: s[1])[:3]
         if rho >= 0 and (len(out.near) < NEAR or rho < out.near[-1][0]):
-            _keep_near(out.near, rho, config)
+            keep_near(out.near, rho, config)
         if self.progress is not None:
             self.progress(out.examples, out.best_robustness)
         return judgement
@@ -204,7 +204,7 @@ class Search:
         seen: set[tuple] = set()
 
         def on_run(config, judgement):
-            key = _key(config)
+            key = config_key(config)
             if judgement.violated and key not in seen:
                 seen.add(key)
                 self.outcome.violations.append((dict(config), judgement.robustness))
@@ -227,18 +227,19 @@ class Search:
 NEAR = 64
 
 
-def _keep_near(near: list[tuple[float, dict[str, Any]]], rho: float,
-               config: Mapping[str, Any]) -> None:
-    """Insert a near miss in robustness order; one entry per distinct configuration."""
-    key = _key(config)
-    if any(_key(c) == key for _, c in near):
+def keep_near(near: list[tuple[float, dict[str, Any]]], rho: float,
+              config: Mapping[str, Any]) -> None:
+    """Insert ``config`` in order of ``rho`` (lowest first), once per distinct
+    configuration, keeping at most ``NEAR``."""
+    key = config_key(config)
+    if any(config_key(c) == key for _, c in near):
         return
     i = next((k for k, (r, _) in enumerate(near) if r > rho), len(near))
     near.insert(i, (rho, dict(config)))
     del near[NEAR:]
 
 
-def _key(config: Mapping[str, Any]) -> tuple[Any, ...]:
+def config_key(config: Mapping[str, Any]) -> tuple[Any, ...]:
     return tuple(sorted((k, _rounded(v)) for k, v in config.items()))
 
 

@@ -168,13 +168,18 @@ def _check_components(components: Sequence[Component],
 
 
 def _check_declaration(c: Component) -> None:
-    for attr in ("reads", "writes", "params", "state"):
+    for attr in ("reads", "writes", "params", "state", "guards"):
         value = getattr(c, attr)
         if isinstance(value, str) or not all(isinstance(v, str) for v in value):
             raise SystemDefinitionError(
                 f"component {c.label!r}: {attr} must be a tuple of names, got {value!r}")
     if not c.writes:
         raise SystemDefinitionError(f"component {c.label!r} writes no signal")
+    unwritten = [g for g in c.guards if g not in c.writes]
+    if unwritten:
+        raise SystemDefinitionError(
+            f"component {c.label!r}: guards {unwritten} are not among its writes "
+            f"{list(c.writes)}; a guard is a signal the component writes")
     rate = c.rate
     if not (isinstance(rate, (int, float)) and rate > 0 and math.isfinite(rate)):
         raise SystemDefinitionError(

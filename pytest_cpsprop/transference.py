@@ -29,14 +29,20 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from .component import Trace
 from .escalation import judge_full
 from .harness import Harness
 from .outcomes import UNJUDGED, FullVerdict
+from .search import config_key
 
 #: δ is this multiple of the largest error seen: a maximum over a sample
 #: underestimates the maximum over the space, and the near misses are where
 #: the error is least known; 2 is a judgement, stated, not a fitted number
 SAFETY = 2.0
+
+#: pairs needed before δ is trusted: one difference says little of the
+#: largest; until then every satisfying configuration is a near miss
+MIN_PAIRS = 3
 
 
 @dataclass
@@ -51,7 +57,7 @@ class Margin:
     def delta(self) -> float:
         if self.fixed is not None:
             return self.fixed
-        return SAFETY * self.max_error if self.pairs else math.inf
+        return SAFETY * self.max_error if self.pairs >= MIN_PAIRS else math.inf
 
     def learn(self, surrogate: float | None, full: float | None) -> None:
         """One configuration judged on both models."""
@@ -61,11 +67,18 @@ class Margin:
         self.pairs += 1
         self.max_error = max(self.max_error, abs(surrogate - full))
 
+    def learn_error(self, error: float) -> None:
+        """One difference between the models, measured directly."""
+        if math.isfinite(error):
+            self.pairs += 1
+            self.max_error = max(self.max_error, abs(error))
+
     def describe(self) -> str:
         if self.fixed is not None:
             return f"margin δ={self.fixed:.3g} (set)"
-        if not self.pairs:
-            return "margin δ unknown (no full run yet)"
+        if self.pairs < MIN_PAIRS:
+            return (f"margin δ unknown ({self.pairs} of the {MIN_PAIRS} pairs it needs "
+                    f"judged on both models)")
         return (f"margin δ={self.delta:.3g} ({SAFETY:g} times the largest error "
                 f"{self.max_error:.3g} over {self.pairs} pairs)")
 
@@ -91,37 +104,76 @@ class NearMisses:
 
     escalated: list[dict[str, Any]] = field(default_factory=list)
     missed: dict[str, Any] | None = None   # a near miss the full model violates
-    undecided: int = 0                     # near misses within δ left unjudged
+    undecided: int = 0                     # near misses within a margin left unjudged
     faults: list[dict[str, Any]] = field(default_factory=list)
 
-    def summary(self, margin: Margin, budget: int) -> dict[str, Any]:
+    def summary(self, margin: Margin, guards: dict[str, Margin],
+                budget: int) -> dict[str, Any]:
         """The record a CpsResult keeps (``transference``)."""
-        return {"delta": None if math.isinf(margin.delta) else margin.delta,
-                "pairs": margin.pairs, "max_error": margin.max_error,
-                "fixed": margin.fixed is not None, "budget": budget,
-                "escalated": len(self.escalated), "undecided": self.undecided,
-                "missed": self.missed is not None, "line": margin.describe()}
+        return {"delta": _finite(margin.delta), "pairs": margin.pairs,
+                "max_error": margin.max_error, "fixed": margin.fixed is not None,
+                "budget": budget, "escalated": len(self.escalated),
+                "undecided": self.undecided, "missed": self.missed is not None,
+                "guards": {g: {"delta": _finite(m.delta), "pairs": m.pairs,
+                               "max_error": m.max_error} for g, m in sorted(guards.items())},
+                "line": margin.describe()}
+
+
+def _finite(x: float) -> float | None:
+    return None if math.isinf(x) else x
 
 
 def escalate_near(harness: Harness, near: list[tuple[float, dict[str, Any]]],
-                  margin: Margin, budget: int) -> NearMisses:
-    """Escalate the near misses within δ, lowest robustness first, at most
-    ``budget`` of them; stop at the first the full model violates."""
+                  margin: Margin, budget: int,
+                  guards: dict[str, Margin] | None = None) -> NearMisses:
+    """Escalate, at most ``budget`` in all, the near misses within δ (lowest
+    robustness first), then the runs that came within a guard's margin of a
+    decision (closest first); stop at the first the full model violates."""
+    guards = {} if guards is None else guards
     out = NearMisses()
-    pending = sorted(near, key=lambda n: n[0])
-    while pending and pending[0][0] < margin.delta and len(out.escalated) + \
-            len(out.faults) < budget:
-        rho, config = pending.pop(0)
-        full = judge_full(harness, config).verdict
+    asked: set[tuple[Any, ...]] = set()
+
+    def ask(config: dict[str, Any], rho: float) -> bool:
+        """One near miss on the full model; True when it violates."""
+        asked.add(config_key(config))
+        run = judge_full(harness, config)
+        full = run.verdict
         row = {"config": dict(config), "surrogate": rho, "full": full.robustness,
                "verdict": full.verdict}
         if full.verdict in UNJUDGED:
             out.faults.append({**row, "reason": full.reason})
-            continue
+            return False
         margin.learn(rho, full.robustness)
+        if run.trace is not None:
+            learn_guards(harness, guards, config, run.trace)
         out.escalated.append(row)
         if full.verdict == FullVerdict.CONFIRMED:
             out.missed = row
+            return True
+        return False
+
+    def room() -> bool:
+        return len(out.escalated) + len(out.faults) < budget
+
+    pending = sorted(near, key=lambda n: n[0])
+    while pending and pending[0][0] < margin.delta and room():
+        rho, config = pending.pop(0)
+        if ask(config, rho):
             return out
-    out.undecided = len(out.faults) + sum(1 for rho, _ in pending if rho < margin.delta)
+    left = sum(1 for rho, _ in pending if rho < margin.delta)
+    for g in sorted(guards):
+        close = [(p, c) for p, c in harness.near_guards.get(g, []) if config_key(c) not in asked]
+        while close and close[0][0] < guards[g].delta and room():
+            _, config = close.pop(0)
+            if ask(config, harness.judge(config).robustness):
+                return out
+        left += sum(1 for p, _ in close if p < guards[g].delta)
+    out.undecided = len(out.faults) + left
     return out
+
+
+def learn_guards(harness: Harness, guards: dict[str, Margin], config: dict[str, Any],
+                 full: Trace) -> None:
+    """What one full run teaches of the surrogate's error on each guard."""
+    for g, error in harness.guard_errors(config, full).items():
+        guards.setdefault(g, Margin()).learn_error(error)

@@ -35,9 +35,11 @@ def test_margin_is_unknown_until_a_pair_is_seen_then_twice_the_largest_error():
     assert math.isinf(m.delta) and "unknown" in m.describe()
     m.learn(0.5, 0.4)
     m.learn(1.0, 1.3)
+    assert math.isinf(m.delta)    # two pairs say too little of the largest error
+    m.learn(0.2, 0.25)
     m.learn(None, 1.0)            # a fault: nothing to learn
     m.learn(float("inf"), 1.0)    # not a number one can subtract
-    assert m.pairs == 2
+    assert m.pairs == 3
     assert m.max_error == pytest.approx(0.3)
     assert m.delta == pytest.approx(SAFETY * 0.3)
     assert Margin(fixed=0.01).delta == 0.01   # the user's δ wins
@@ -45,6 +47,7 @@ def test_margin_is_unknown_until_a_pair_is_seen_then_twice_the_largest_error():
 
 def test_a_stored_margin_that_cannot_be_read_starts_afresh():
     assert Margin.from_dict({"pairs": 3, "max_error": 0.2}).delta == pytest.approx(0.4)
+    assert math.isinf(Margin.from_dict({"pairs": 2, "max_error": 0.2}).delta)
     for bad in (None, [], {"pairs": "x"}, {"pairs": 1, "max_error": -1.0},
                 {"pairs": 1, "max_error": float("nan")}):
         assert math.isinf(Margin.from_dict(bad).delta), bad
@@ -89,8 +92,8 @@ def test_a_near_miss_left_unchecked_makes_the_test_undecided(toy):
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines([
         "*undecided: the surrogate satisfies the property, but not by more than its error*",
-        "*transference: margin δ unknown (no full run yet); 0 near misses escalated "
-        "(budget 0), * left within the margin*"])
+        "*transference: margin δ unknown (0 of the 3 pairs it needs judged on both "
+        "models); 0 near misses escalated (budget 0), * left within the margin*"])
 
 
 def test_the_learned_margin_is_kept_and_a_later_run_starts_from_it(toy):
@@ -149,3 +152,86 @@ def test_decide_audits_the_policy_one_configuration_at_a_time(pytester):
     trusting = decide(system, "always(level < 10.0)", config, margin=0.0)
     assert trusting.final == "satisfied" and trusting.full is None
     assert trusting.escalated is None
+
+
+GUARDED = textwrap.dedent('''
+    import pytest
+    from pytest_cpsprop import Component, Float, Space, System
+
+    class Sensor(Component):
+        """Reads 1 cm high: the stand-in below does not."""
+        name = "sensor"; writes = ("x",); params = ("a",); rate = 10.0; feedthrough = False
+        bias = 0.01
+        def reset(self, config):
+            return {"x": float(config["a"]) + self.bias}
+        def step(self, t, bus):
+            return None
+
+    class IdealSensor(Sensor):
+        name = "ideal_sensor"
+        bias = 0.0
+
+    class Switch(Component):
+        """Switches on above 0.5; its decision's margin is a guard."""
+        name = "switch"; reads = ("x",); writes = ("on", "switch_margin"); rate = 10.0
+        guards = GUARDS
+        def reset(self, config):
+            return {"on": 0.0, "switch_margin": float("inf")}
+        def step(self, t, bus):
+            return {"on": float(bus["x"] > 0.5), "switch_margin": bus["x"] - 0.5}
+
+    def build():
+        return System([Sensor(), Switch()], Space([Float("a", 0.0, 0.5, default=0.1)]),
+                      duration=2.0, stand_ins={"sensor": IdealSensor()}, name="switch")
+
+    @pytest.fixture
+    def switch():
+        return build()
+''')
+
+
+@pytest.mark.parametrize("guards, outcome", [("()", "passed"),
+                                             ("('switch_margin',)", "failed")],
+                         ids=["no_guard_declared", "guard_declared"])
+def test_a_decision_flip_robustness_cannot_see_is_caught_by_its_guard(pytester, guards,
+                                                                       outcome):
+    """The full sensor reads 1 cm high and switches on for a in (0.49, 0.5],
+    where the surrogate stays off. The property's robustness is lowest far
+    from the switch (at a = 0, from its second clause), so its near misses
+    teach δ but never come near the flip: without a guard the test passes
+    (the blind spot); with the guard declared, the runs that came closest to
+    the switch are escalated, and the flip is a missed violation."""
+    pytester.makeconftest(GUARDED.replace("GUARDS", guards))
+    pytester.makepyfile(test_switch=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(on < 0.5 and x > -0.4)", system="switch",
+                         max_examples=40, escalate_budget=6)
+        def test_switch_stays_off():
+            pass
+    '''))
+    result = pytester.runpytest("-p", "no:cacheprovider", "--cps-report=r.json")
+    result.assert_outcomes(**{outcome: 1})
+    [test] = json.loads((pytester.path / "r.json").read_text())["tests"]
+    if outcome == "failed":
+        assert test["kind"] == "missed_violation"
+        assert test["counterexample"]["a"] > 0.49
+        guard = test["transference"]["guards"]["switch_margin"]
+        assert guard["max_error"] == pytest.approx(0.01)
+
+
+def test_decide_escalates_a_run_that_came_near_a_guard(pytester):
+    """decide() applies the guard margins too: far from the switch the
+    surrogate's verdict stands, near it the full model decides."""
+    pytester.makepyfile(guardsys=GUARDED.replace("GUARDS", "('switch_margin',)"))
+    pytester.syspathinsert()
+    import importlib
+
+    system = importlib.import_module("guardsys").build()
+    far = decide(system, "always(on < 0.5)", {"a": 0.1}, margin=0.0,
+                 guard_margins={"switch_margin": 0.02})
+    assert far.escalated is None and far.final == "satisfied"
+    near = decide(system, "always(on < 0.5)", {"a": 0.495}, margin=0.0,
+                  guard_margins={"switch_margin": 0.02})
+    assert near.escalated is not None and "switch_margin" in near.escalated
+    assert near.final == "violated"   # the full sensor reads 0.505: the switch is on

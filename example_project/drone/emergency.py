@@ -23,6 +23,7 @@ model and in the surrogate.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -42,10 +43,13 @@ class EmergencyController(Discrete):
 
     name = "emergency"
     reads = ("battery", "altitude", "mode")
-    writes = ("chute_cmd", "motor_cut")
+    writes = ("chute_cmd", "motor_cut", "band_margin")
     params = ("battery_critical", "min_deploy_alt", "max_deploy_alt", "patched")
     rate = K.CONTROL_RATE
     state = ("released",)
+    #: the signed distance of the altitude to the deployment band when the
+    #: flawed path decides (positive inside): the decision robustness cannot see
+    guards = ("band_margin",)
 
     def __init__(self) -> None:
         self._out = dict.fromkeys(self.writes, 0.0)
@@ -59,6 +63,7 @@ class EmergencyController(Discrete):
         self.blocked_at: float | None = None    # first time a release was withheld
         self.released_at: float | None = None
         self._out["chute_cmd"] = self._out["motor_cut"] = 0.0
+        self._out["band_margin"] = math.inf   # no decision taken yet
         return self._out
 
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float] | None:
@@ -69,12 +74,17 @@ class EmergencyController(Discrete):
         airborne = altitude > K.AIRBORNE_ALT and bus["mode"] in K.POWERED_FLIGHT_MODES
         if not airborne:
             return None
-        if self.patched or self.band[0] <= altitude <= self.band[1]:
+        if self.patched:
+            return self._release(t)   # no altitude decision on this path: no margin
+        margin = min(altitude - self.band[0], self.band[1] - altitude)
+        if margin >= 0:
+            self._out["band_margin"] = margin
             return self._release(t)
         # the flaw: an altitude gate on the critical-battery path
+        self.status = BLOCKED
         if self.blocked_at is None:
             self.blocked_at = t
-        self.status = BLOCKED
+            return {"band_margin": margin}
         return None
 
     def quiet(self, t: Any, inputs: Mapping[str, Any]) -> int:
