@@ -128,8 +128,11 @@ class Pipeline:
                 self._escalate(cex, interrupted=out.interrupted)
             elif not res.violated and not out.interrupted:
                 self._near_misses()
-                if self.request.conformance > 0:
-                    self._conform()
+            # nightly: whatever the verdict, both models on a uniform and an
+            # adversarial sample (what teaches the margins where it matters)
+            if self.request.conformance > 0 and not out.interrupted and \
+                    self.request.skip_full is None:
+                self._conform(cex)
         except CpsError as exc:
             self._failed(exc)
         finally:
@@ -195,21 +198,26 @@ class Pipeline:
         if run.trace is not None:  # a confirmed bug must be the model's, not an earlier run's
             self.harness.check_repeatable(cex, Fidelity.FULL, first=run.trace)
 
-    def _conform(self) -> None:
+    def _conform(self, cex: dict[str, Any] | None) -> None:
         req, res = self.request, self.out.result
         configs = conformance.sample(self.harness, req.conformance, req.test_seed)
-        for config in configs:  # nightly: the skipping surrogate is checked on each
+        outcome = self.search.outcome if self.search is not None else None
+        violating = [c for c in (cex, outcome.best_config if outcome else None)
+                     if c is not None and self.harness.judge(c).violated]
+        hard = conformance.adversarial(self.harness, req.conformance,
+                                       near=outcome.near if outcome else [],
+                                       violating=violating)
+        for config in [*configs, *hard]:  # the skipping surrogate is checked on each
             self.harness.verify_skipping(config)
-        found = conformance.conform(self.harness, configs)
+        found = conformance.conform(self.harness, configs, hard, self.margin,
+                                    self.guard_margins)
         res.agreement = found.agreement()
-        for row in found.judged:
-            self.margin.learn(row["surrogate"], row["full"])
-        for row in found.missed:
+        for row in [*found.missed, *found.missed_adversarial]:
             self.out.entries.append(new_entry(
                 req.formula, row["config"], EntryKind.MISSED, surrogate=row["surrogate"],
                 full=FullVerdict.CONFIRMED, full_robustness=row["full"]))
         violations = found.surrogate_violations
-        if violations:
+        if violations and not res.violated:
             row = violations[0]
             res.surrogate = Verdict(RunVerdict.VIOLATED, robustness=row["surrogate"],
                                     reason="found by the conformance sample")

@@ -84,6 +84,11 @@ def failure_message(res: R.CpsResult, *, store_path: str | None = None) -> str:
     if res.agreement:
         a = res.agreement
         lines.append(f"  conformance: {a['agree']}/{a['configs']} configurations agree")
+        adv = a.get("adversarial")
+        if adv and adv["configs"]:
+            lines.append(f"  adversarial: {adv['agree']}/{adv['could_disagree']} agree of the "
+                         f"{adv['could_disagree']} of {adv['configs']} configurations that "
+                         f"could disagree (boundary, near misses, near guards)")
         for row in a.get("missed", [])[:3]:
             lines.append(f"    missed: full robustness {_num(row['full'])}, surrogate "
                          f"{_num(row['surrogate'])} at")
@@ -196,8 +201,11 @@ def json_document(results: Iterable[R.CpsResult], *, settings: Any, version: str
 def _agreement(a: dict[str, Any] | None) -> dict[str, Any] | None:
     if not a:
         return None
-    return {"configs": a["configs"], "agree": a["agree"], "rate": a["rate"],
-            "missed": len(a.get("missed", []))}
+    out = {"configs": a["configs"], "agree": a["agree"], "rate": a["rate"],
+           "missed": len(a.get("missed", []))}
+    if a.get("adversarial") is not None:
+        out["adversarial"] = a["adversarial"]
+    return out
 
 
 def write_json(path: Path, doc: dict[str, Any]) -> None:

@@ -217,8 +217,13 @@ def test_conformance_in_full_mode_reports_agreement_and_missed_violations(toy):
     result = toy.runpytest("--cps-full", "--cps-report=report.json")
     result.assert_outcomes(passed=1, failed=1)
     tests = report(toy)
-    assert tests["test_patched_agrees"]["agreement"] == {
-        "configs": 12, "agree": 12, "rate": 1.0, "missed": 0}
+    agreement = tests["test_patched_agrees"]["agreement"]
+    hard = agreement.pop("adversarial")
+    assert agreement == {"configs": 12, "agree": 12, "rate": 1.0, "missed": 0}
+    # the patched tank cannot violate the property: its near misses, on the
+    # adversarial side, could disagree only while δ was unknown, and agree
+    assert 1 <= hard["configs"] <= 12 and hard["missed"] == 0
+    assert hard["agree"] == hard["could_disagree"]
     miss = tests["test_optimistic_surrogate_misses_the_bug"]
     assert miss["kind"] == "missed_violation"
     assert miss["agreement"]["missed"] >= 1

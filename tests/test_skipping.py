@@ -464,7 +464,9 @@ def test_nightly_conformance_checks_the_skipping_surrogate_on_each_configuration
         @pytest.mark.stl("always(temp > 0)", system="room", max_examples=3, conformance=6)
         def test_room_stays_above_freezing(cps_result):
             stepped = [forecasts for forecasts in roomsys.RUNS if forecasts == 0]
-            assert len(stepped) == 1 + 6   # the lowest-robustness one, then each sampled
+            hard = cps_result.agreement["adversarial"]["configs"]
+            # the lowest-robustness one, then each sampled, uniform and adversarial
+            assert len(stepped) == 1 + 6 + hard and hard >= 1
             assert len(roomsys.RUNS) > len(stepped)   # the rest skipped ahead
             assert cps_result.agreement["agree"] == 6
     '''))

@@ -235,3 +235,24 @@ def test_decide_escalates_a_run_that_came_near_a_guard(pytester):
                   guard_margins={"switch_margin": 0.02})
     assert near.escalated is not None and "switch_margin" in near.escalated
     assert near.final == "violated"   # the full sensor reads 0.505: the switch is on
+
+
+def test_the_adversarial_sample_straddles_the_surrogate_s_decision_boundary():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from toy_plant import tank_system
+
+    from pytest_cpsprop import conformance, prepare  # conformance: the module
+
+    harness = prepare(tank_system(patched=False), "always(level < 10.0)")
+    inside = harness.complete({"setpoint": 5.0, "gain": 1.0, "level0": 1.0})
+    outside = harness.complete({"setpoint": 9.5, "gain": 1.0, "level0": 1.0})
+    assert not harness.judge(inside).violated and harness.judge(outside).violated
+    picks = conformance.adversarial(harness, 6, near=[(1.0, inside)], violating=[outside])
+    below, above = picks[0], picks[1]
+    assert not harness.judge(below).violated and harness.judge(above).violated
+    # a hair apart: 14 halvings of the setpoint's 4.5 span
+    assert 0 < above["setpoint"] - below["setpoint"] < 4.5 / 2 ** 13
+    assert inside in picks   # then the near misses themselves
