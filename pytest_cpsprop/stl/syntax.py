@@ -290,15 +290,17 @@ class _Parser:
         if token.kind == "BOOL":
             self.fail(token, f"`{token.text}` is not a formula",
                       "there are no Boolean literals; write a comparison, e.g. `x > 0`")
-        if token.text.isalpha() and token.kind not in ("NAME", "INT", "REAL"):
-            self.fail(token, f"unexpected `{token.text}`" + (f", {expected}" if expected else ""),
-                      RESERVED_HINT.format(token.text))
-        if before is not None and before.text in NAME_LIKE and before.kind != "NAME":
-            self.fail(before, f"`{before.text}` is read as an operator",
-                      RESERVED_HINT.format(before.text))
         if token.kind == "GT" and before is not None and before.kind == "LE" \
                 and before.end == token.start:
             self.fail(before, "`<=>` is not an operator", "write iff as `iff` or `<->`")
+        if before is not None and before.text in NAME_LIKE and before.kind != "NAME":
+            self.fail(before, f"`{before.text}` is read as an operator",
+                      RESERVED_HINT.format(before.text))
+        if token.kind in _BINARY and token.text not in NAME_LIKE:
+            self.fail(token, f"an operand is missing before `{token.text}`", DEFAULT_HINT)
+        if token.text.isalpha() and token.kind not in ("NAME", "INT", "REAL"):
+            self.fail(token, f"unexpected `{token.text}`" + (f", {expected}" if expected else ""),
+                      RESERVED_HINT.format(token.text))
         self.fail(token, f"unexpected `{token.text}`" + (f", {expected}" if expected else ""),
                   DEFAULT_HINT)
 
