@@ -167,6 +167,7 @@ def preload() -> None:
             importlib.import_module(f"pytest_cpsprop.{info.name}")
     import planted  # noqa: F401
     import stl_eval  # noqa: F401
+    import transference  # noqa: F401
 
     import drone.model  # noqa: F401
 
@@ -590,9 +591,28 @@ def profiles(store: Path) -> dict[str, Any]:
     return out
 
 
+# -- transference ------------------------------------------------------------------------
+def held_out_margins(quick: bool) -> dict[str, Any]:
+    """benchmarks/transference.py: the plugin's final verdicts on a held-out
+    sample at the margins, against the full model (dangerous must be 0), and
+    what share of it the policy escalates."""
+    import transference
+
+    out = transference.run("quick" if quick else "full")
+    for c in out["controllers"].values():
+        configs = sum(f["configs"] for f in c["families"].values())
+        c["escalated_share"] = {name: f["escalated"] / f["configs"] if f["configs"] else None
+                                for name, f in c["families"].items()}
+        c["configs"] = configs
+    out["how"] = ("benchmarks/transference.py: margins learned by check(..., conformance=20) "
+                  "on an empty store, then decide() on the held-out families and the full "
+                  "model's verdict on each")
+    return out
+
+
 # -- the run ---------------------------------------------------------------------------
 SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
-            "agreement", "plugin_overhead")
+            "agreement", "plugin_overhead", "transference")
 
 
 def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> dict[str, Any]:
@@ -619,6 +639,7 @@ def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> di
             "agreement": lambda: agreement(size["agreement_configs"],
                                            min(2, info["usable_cores"] or 1)),
             "plugin_overhead": lambda: plugin_overhead(size["overhead_runs"], tmp / "ovh"),
+            "transference": lambda: held_out_margins(quick),
         }
         for name in SECTIONS:
             if only and name not in only:

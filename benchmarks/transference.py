@@ -1,9 +1,10 @@
 """Do the plugin's final verdicts hold at the margins? A held-out sample.
 
 For each controller (flawed, patched), the plugin first checks the
-parachute property as a marked test would (``pytest_cpsprop.check`` with an
-empty store), which teaches it the surrogate's transference margin δ and the
-margin of the emergency controller's guard (``band_margin``). Then every
+parachute property as a nightly marked test would (``pytest_cpsprop.check``
+with an empty store and a conformance sample of 20, as ``--cps-full`` runs
+it), which teaches it the surrogate's transference margin δ and the margin of
+the emergency controller's guard (``band_margin``). Then every
 configuration of a held-out sample is decided with that policy
 (``pytest_cpsprop.decide``) and judged on the full PyBullet model. A
 *dangerous* configuration is one the policy calls satisfied while the full
@@ -46,6 +47,7 @@ SIZES = {"full": {"edges": 8, "battery": 6, "uniform": 20},
          "quick": {"edges": 2, "battery": 2, "uniform": 4}}
 EDGE_OFFSETS = (-0.03, -0.003, -0.0003, 0.0003, 0.003, 0.03)   # m
 CHARGE_OFFSETS = (-1e-4, -1e-5, 1e-5, 1e-4)
+CONFORMANCE = 20     # the nightly sample that teaches the margins (cps_conformance)
 
 
 def bisect(lo: float, hi: float, flips: Callable[[float], bool], steps: int = 30) -> float:
@@ -107,13 +109,14 @@ def learned_margins(system: Any, store: Path, nodeid: str) -> dict[str, Any]:
     from pytest_cpsprop.store import Store
 
     started = time.perf_counter()
-    result = check(system, PHI, max_examples=300, store=store, nodeid=nodeid)
+    result = check(system, PHI, max_examples=300, store=store, nodeid=nodeid,
+                   conformance=CONFORMANCE)
     seconds = time.perf_counter() - started
     path = Store(store).path_for(nodeid)
     doc = yaml.safe_load(path.read_text()) if path.exists() else {}
     return {"stored": (doc.get("transference") or {}).get(PHI, {}),
             "kind": str(result.outcome), "seconds": seconds,
-            "transference": result.transference}
+            "transference": result.transference, "agreement": result.agreement}
 
 
 def run(profile: str) -> dict[str, Any]:
@@ -152,7 +155,10 @@ def run(profile: str) -> dict[str, Any]:
                 rows[family] = counts
             report["controllers"][name] = {
                 "learned": {"delta": margin.delta if margin.pairs >= 3 else None,
-                            "pairs": margin.pairs, "guards": guards,
+                            "pairs": margin.pairs, "max_error": margin.max_error,
+                            "guards": guards,
+                            "nightly_adversarial": (learned["agreement"] or {}).get(
+                                "adversarial"),
                             "check_kind": learned["kind"],
                             "check_seconds": learned["seconds"],
                             "check_full_runs": (learned["transference"] or {}).get(

@@ -21,7 +21,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
-            "agreement", "plugin_overhead")
+            "agreement", "plugin_overhead", "transference")
 #: The default test's sections: a few seconds together, against about 40 s for
 #: all of them (agreement and plugin_overhead are the costly ones).
 CHEAP = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s")
@@ -123,6 +123,21 @@ def check_agreement(s) -> None:
 def check_plugin_overhead(s) -> None:
     assert positive(s["with_s"]) and positive(s["without_s"]) and positive(s["ratio"])
     assert s["tests"] == 200 and s["target"] == 1.05
+
+
+def check_transference(s) -> None:
+    """The held-out margin sample: no configuration the plugin calls satisfied
+    is violated by the full model, for either controller."""
+    assert set(s["controllers"]) == {"flawed", "patched"}
+    for name, c in s["controllers"].items():
+        families = c["families"]
+        assert set(families) == {"band_edges", "battery_threshold", "corners", "uniform"}
+        assert c["configs"] > 10, name
+        assert c["dangerous"] == 0, (name, families)
+        assert all(v is None or 0 <= v <= 1 for v in c["escalated_share"].values())
+    # the flawed controller's sample holds configurations the full model violates
+    assert sum(f["full_violated"] for f in s["controllers"]["flawed"]["families"]
+               .values()) > 0
 
 
 CHECKS = {name: globals()[f"check_{name}"] for name in SECTIONS}
