@@ -118,7 +118,7 @@ class Pipeline:
                 # did not outdo is escalated below
                 if self._campaign():
                     cex = None
-            elif cex is None:
+            elif cex is None and res.missed is None:
                 cex = self._search()
             if cex is not None and not out.interrupted:
                 self.harness.check_repeatable(cex, Fidelity.SURROGATE)
@@ -158,12 +158,21 @@ class Pipeline:
         kept = stored.get("guards") if isinstance(stored, dict) else None
         for g in self.guard_margins:
             self.guard_margins[g] = Margin.from_dict((kept or {}).get(g))
-        found = replay(self.harness, loaded.entries, self.request.nodeid)
+        found = replay(self.harness, loaded.entries, self.request.nodeid,
+                       full=self.request.skip_full is None)
         self.out.problems.extend(found.problems)
         self.out.entries.extend(found.updates)
-        self.out.result.replays = found.replays
+        res = self.out.result
+        res.replays = found.replays
         if found.verdict is not None:
-            self.out.result.surrogate = found.verdict
+            res.surrogate = found.verdict
+        if found.missed is not None and found.failing is None:
+            row = found.missed
+            res.missed, res.counterexample = row, dict(row["config"])
+            res.surrogate = Verdict(RunVerdict.SATISFIED, robustness=row["surrogate"],
+                                    reason=f"stored missed violation {row['key']} still "
+                                           f"fails on the full model")
+            res.full = Verdict(FullVerdict.CONFIRMED, robustness=row["full"])
         return found.failing
 
     def _search(self) -> dict[str, Any] | None:

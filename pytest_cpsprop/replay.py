@@ -6,6 +6,10 @@ the test's counterexample (no search needed); one that passes is marked
 ``fixed`` and keeps being replayed, so that a later failure shows as
 ``regressed``. A stored configuration that no longer fits the space is
 reported, never silently dropped.
+
+A stored *missed violation* (the full model violated it where the surrogate
+was satisfied) is replayed on the full model: the surrogate never saw it, so
+the surrogate passing it says nothing about whether it is fixed.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from typing import Any
 
 from .errors import SpaceError
 from .harness import Harness
-from .outcomes import EntryStatus, ReplayStatus, RunVerdict, entry_status
+from .outcomes import EntryKind, EntryStatus, Fidelity, ReplayStatus, RunVerdict, entry_status
 from .results import Replay, Verdict
 from .store import now
 
@@ -29,10 +33,14 @@ class Replayed:
     problems: list[str] = field(default_factory=list)
     failing: dict[str, Any] | None = None   # the first stored configuration that still fails
     verdict: Verdict | None = None          # the surrogate's verdict on it
+    missed: dict[str, Any] | None = None    # a stored missed violation the full model still
+    #                                         violates: config, surrogate and full robustness
 
 
-def replay(harness: Harness, entries: list[dict[str, Any]], nodeid: str) -> Replayed:
-    """Replay ``entries`` (store entries of the test ``nodeid``) in order."""
+def replay(harness: Harness, entries: list[dict[str, Any]], nodeid: str,
+           full: bool = True) -> Replayed:
+    """Replay ``entries`` (store entries of the test ``nodeid``) in order;
+    ``full=False`` (no escalation) replays missed violations on the surrogate."""
     out = Replayed()
     for entry in entries:
         previous = entry.get("status", EntryStatus.FAILING)
@@ -44,7 +52,8 @@ def replay(harness: Harness, entries: list[dict[str, Any]], nodeid: str) -> Repl
             out.problems.append(f"store entry {entry['key']} of {nodeid} no longer fits "
                                 f"the space: {exc}")
             continue
-        judgement = harness.judge(config)
+        on_full = full and entry.get("kind") == EntryKind.MISSED
+        judgement = harness.judge(config, Fidelity.FULL if on_full else Fidelity.SURROGATE)
         status = _status(judgement.violated, previous)
         out.replays.append(Replay(entry["key"], config, status, judgement.robustness,
                                   previous))
@@ -53,6 +62,12 @@ def replay(harness: Harness, entries: list[dict[str, Any]], nodeid: str) -> Repl
                                 "config": entry["config"], "status": entry_status(status).value,
                                 "status_changed": now(),
                                 "replay_robustness": judgement.robustness})
+        if on_full:
+            if judgement.violated and out.missed is None:
+                out.missed = {"config": config, "full": judgement.robustness,
+                              "surrogate": harness.judge(config).robustness,
+                              "key": entry["key"]}
+            continue
         if judgement.violated and out.failing is None:
             out.failing = config
             out.verdict = Verdict(RunVerdict.VIOLATED, robustness=judgement.robustness,

@@ -256,3 +256,24 @@ def test_the_adversarial_sample_straddles_the_surrogate_s_decision_boundary():
     # a hair apart: 14 halvings of the setpoint's 4.5 span
     assert 0 < above["setpoint"] - below["setpoint"] < 4.5 / 2 ** 13
     assert inside in picks   # then the near misses themselves
+
+
+def test_a_stored_missed_violation_is_replayed_on_the_full_model(toy):
+    """The surrogate never saw it fail: replayed on the surrogate it would
+    read 'fixed'. On the full model it still fails, and says so."""
+    toy.makeconftest(toy.path.joinpath("conftest.py").read_text() + OPTIMISTIC)
+    toy.makepyfile(test_near=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="optimistic", max_examples=40,
+                         escalate_budget=10)
+        def test_rim():
+            pass
+    '''))
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
+    again = toy.runpytest("-p", "no:cacheprovider", "--cps-report=r.json")
+    again.assert_outcomes(failed=1)
+    again.stdout.fnmatch_lines(["*stored missed violation * still fails on the full model*",
+                                "*replayed stored * of test_near.py::test_rim: still_failing*"])
+    [test] = json.loads((toy.path / "r.json").read_text())["tests"]
+    assert test["kind"] == "missed_violation" and test["examples"] == 0   # no new search
