@@ -109,10 +109,11 @@ class Harness:
         try:
             trace = self.run(config, fidelity, everything=everything)
             judgement = self.oracle.judge(trace)
-            if self.guards and fidelity == Fidelity.SURROGATE and not judgement.violated:
-                for g, closest in proximity(trace, self.guards).items():
-                    if math.isfinite(closest):
-                        keep_near(self.near_guards[g], closest, trace.config)
+            if self.guards and fidelity == Fidelity.SURROGATE:
+                judgement.guards = closest_margins(trace, self.guards)
+                for g, margin in judgement.guards.items():
+                    if not judgement.violated and math.isfinite(margin):
+                        keep_near(self.near_guards[g], abs(margin), trace.config)
             return trace, judgement
         finally:
             if fidelity == Fidelity.SURROGATE:
@@ -187,16 +188,22 @@ class Harness:
             raise SimulationError(problem, config=dict(config))
 
 
-def proximity(trace: Trace, names: tuple[str, ...]) -> dict[str, float]:
-    """How close a run came to each guard: the smallest |margin| it recorded."""
+def closest_margins(trace: Trace, names: tuple[str, ...]) -> dict[str, float]:
+    """Each guard's margin where the run came closest to its decision
+    (signed: which side it was on), or inf when it never took the decision."""
     import numpy as np
 
     out = {}
     for g in names:
-        values = np.abs(trace.signals[g]) if g in trace.signals else np.empty(0)
+        values = trace.signals[g] if g in trace.signals else np.empty(0)
         finite = values[np.isfinite(values)]
-        out[g] = float(finite.min()) if len(finite) else math.inf
+        out[g] = float(finite[np.abs(finite).argmin()]) if len(finite) else math.inf
     return out
+
+
+def proximity(trace: Trace, names: tuple[str, ...]) -> dict[str, float]:
+    """How close a run came to each guard: the smallest |margin| it recorded."""
+    return {g: abs(m) for g, m in closest_margins(trace, names).items()}
 
 
 def _largest_difference(a: Any, b: Any) -> float | None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from .errors import PropertyError, TraceError
@@ -42,6 +42,9 @@ class Judgement:
     #                                   when it has no outermost always (else ``body``)
     first_violation_s: float | None
     body: np.ndarray | None = None  # robustness of an outermost always's body
+    #: per guard of the run, its margin where it came closest to the decision
+    #: (signed; set by the harness on surrogate runs, for the search to target)
+    guards: dict[str, float] = field(default_factory=dict)
 
     @property
     def violated(self) -> bool:

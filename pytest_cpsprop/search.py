@@ -116,6 +116,12 @@ class Search:
         def probe(config):
             judgement = self._observe(config)
             target(-judgement.robustness, label="negated robustness")
+            # guards as secondary targets, each side on its own: the search
+            # visits both sides of every decision robustness cannot see
+            for name, margin in judgement.guards.items():
+                if math.isfinite(margin):
+                    side = "above" if margin >= 0 else "below"
+                    target(-abs(margin), label=f"closeness to {name} from {side}")
             on_run(config, judgement)
 
         return probe

@@ -277,3 +277,16 @@ def test_a_stored_missed_violation_is_replayed_on_the_full_model(toy):
                                 "*replayed stored * of test_near.py::test_rim: still_failing*"])
     [test] = json.loads((toy.path / "r.json").read_text())["tests"]
     assert test["kind"] == "missed_violation" and test["examples"] == 0   # no new search
+
+
+def test_surrogate_judgements_carry_each_guard_s_closest_margin(pytester):
+    """What the search targets, both sides of the switch apart."""
+    pytester.makepyfile(guardsys2=GUARDED.replace("GUARDS", "('switch_margin',)"))
+    pytester.syspathinsert()
+    import importlib
+
+    from pytest_cpsprop import prepare
+
+    harness = prepare(importlib.import_module("guardsys2").build(), "always(on < 0.5)")
+    assert harness.judge({"a": 0.3}).guards == {"switch_margin": pytest.approx(-0.2)}
+    assert harness.judge({"a": 0.3}, "full").guards == {}   # the surrogate's only
