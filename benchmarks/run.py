@@ -604,6 +604,7 @@ def held_out_margins(quick: bool) -> dict[str, Any]:
         c["escalated_share"] = {name: f["escalated"] / f["configs"] if f["configs"] else None
                                 for name, f in c["families"].items()}
         c["configs"] = configs
+    out["seeds"] = {"held_out": out.pop("seed")}
     out["how"] = ("benchmarks/transference.py: margins learned by check(..., conformance=20) "
                   "on an empty store, then decide() on the held-out families and the full "
                   "model's verdict on each")
