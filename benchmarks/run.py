@@ -611,9 +611,45 @@ def held_out_margins(quick: bool) -> dict[str, Any]:
     return out
 
 
+# -- worker_overhead ---------------------------------------------------------------------
+def worker_overhead(n_configs: int) -> dict[str, Any]:
+    """What isolating the full model in a worker process costs per full run:
+    the same configurations run in-process and through the worker, in turn."""
+    from pytest_cpsprop import prepare
+    from pytest_cpsprop.worker import FullWorker
+
+    worker = FullWorker()
+    try:
+        inprocess = prepare(drone(False), PHI)
+        isolated = prepare(drone(False), PHI)
+        isolated.worker = worker
+        space = inprocess.system.space
+        rng = random.Random(SVF_SEED)
+        configs = [space.sample(rng) for _ in range(n_configs)]
+        start_s, _ = _timed(lambda: isolated.run(configs[0], "full"))   # spawn + load
+        inprocess.run(configs[0], "full")                                # warm-up
+        rows = []
+        for c in configs:
+            t_in, a = _timed(lambda c=c: inprocess.run(c, "full"))
+            t_w, b = _timed(lambda c=c: isolated.run(c, "full"))
+            same = all(bool((a.signals[k] == b.signals[k]).all()) for k in a.signals)
+            rows.append({"inprocess_s": t_in, "worker_s": t_w, "same_trace": same})
+    finally:
+        worker.close()
+    inp = _median([r["inprocess_s"] for r in rows])
+    wrk = _median([r["worker_s"] for r in rows])
+    return {"configs": len(rows), "inprocess_s": inp, "worker_s": wrk,
+            "overhead_s": wrk - inp, "ratio": wrk / inp, "start_s": start_s,
+            "same_traces": all(r["same_trace"] for r in rows), "runs": rows,
+            "seeds": {"configurations": SVF_SEED},
+            "how": "prepare(build_system(patched=False), PHI).run(c, 'full') in-process "
+                   "and through a FullWorker, alternating; medians; start_s is the "
+                   "worker's first run (spawn, imports, loading the System)"}
+
+
 # -- the run ---------------------------------------------------------------------------
 SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
-            "agreement", "plugin_overhead", "transference")
+            "agreement", "plugin_overhead", "transference", "worker_overhead")
 
 
 def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> dict[str, Any]:
@@ -641,6 +677,7 @@ def run(quick: bool, only: list[str] | None = None, profile: bool = False) -> di
                                            min(2, info["usable_cores"] or 1)),
             "plugin_overhead": lambda: plugin_overhead(size["overhead_runs"], tmp / "ovh"),
             "transference": lambda: held_out_margins(quick),
+            "worker_overhead": lambda: worker_overhead(size["svf_configs"]),
         }
         for name in SECTIONS:
             if only and name not in only:

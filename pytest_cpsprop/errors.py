@@ -19,6 +19,18 @@ class CpsError(Exception):
     config: dict[str, Any] | None = None
 
 
+def missing_module(exc: BaseException) -> str | None:
+    """The name of a module whose absence caused ``exc``, if that is the cause."""
+    seen = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if isinstance(cause, ModuleNotFoundError):
+            return cause.name
+        cause = cause.__cause__ or cause.__context__
+    return None
+
+
 #: what to do about a run that depends on something else than its configuration
 RUN_STATE_ADVICE = ("a run must depend only on its configuration: seed every random source "
                     "from it, and keep run state in reset(), not in class attributes, "

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .component import Trace
-from .errors import CpsError, SimulationError, SimulationTimeout
+from .errors import CpsError, SimulationError, SimulationTimeout, missing_module
 from .harness import Harness
 from .outcomes import Fidelity, FullVerdict
 from .results import Verdict
@@ -45,13 +45,14 @@ def judge_full(harness: Harness, config: Mapping[str, Any]) -> FullRun:
         return time.perf_counter() - started
 
     try:
-        with _alarm(harness.full_timeout):
+        # a worker process has its own deadline; an alarm here would cut the wait
+        with _alarm(None if harness.isolated() else harness.full_timeout):
             trace = harness.run(config, Fidelity.FULL)
         judgement = harness.oracle.judge(trace)
     except SimulationTimeout as exc:
         return FullRun(Verdict(FullVerdict.TIMEOUT, seconds=took(), reason=str(exc)))
     except (SimulationError, CpsError) as exc:
-        missing = _missing_module(exc)
+        missing = missing_module(exc)
         if missing:
             return FullRun(Verdict(FullVerdict.SKIPPED, seconds=took(),
                                    reason=f"{missing} not installed"))
@@ -75,18 +76,6 @@ def escalate(harness: Harness, config: Mapping[str, Any],
                     f"(robustness {v.robustness:.4g}): the surrogate disagrees "
                     f"with the full model here")
     return run
-
-
-def _missing_module(exc: BaseException) -> str | None:
-    """The name of a module whose absence caused ``exc``, if that is the cause."""
-    seen = set()
-    cause: BaseException | None = exc
-    while cause is not None and id(cause) not in seen:
-        seen.add(id(cause))
-        if isinstance(cause, ModuleNotFoundError):
-            return cause.name
-        cause = cause.__cause__ or cause.__context__
-    return None
 
 
 @contextlib.contextmanager

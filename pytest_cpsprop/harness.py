@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import copy
 import math
+import pickle
 import time
+import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -26,6 +28,7 @@ from .search import keep_near
 from .skipping import Skipper
 from .stl import Property, as_property
 from .system import System
+from .worker import FullWorker
 
 
 @dataclass
@@ -55,8 +58,13 @@ class Harness:
     """
 
     def __init__(self, system: System, prop: str | Property, *, stl_backend: str = "auto",
-                 full_timeout: float | None = None) -> None:
+                 full_timeout: float | None = None, worker: FullWorker | None = None) -> None:
         self.system = system
+        self.stl_backend = stl_backend
+        #: where full runs go: a worker process (``worker.py``), or None: in-process
+        self.worker = worker
+        self._payload: bytes | None = None
+        self._key = uuid.uuid4().hex
         self.property = as_property(prop)
         self.slice = system.slice(self.property)
         self.judged = self.property.bounded(system.duration)
@@ -89,6 +97,9 @@ class Harness:
         all; a full run records every signal, within ``full_timeout``."""
         config = self.complete(config)
         if fidelity == Fidelity.FULL:
+            if self.worker is not None and self._shippable():
+                return self.worker.run(self._key, self._payload or b"", config,
+                                       self.full_timeout)
             return self.full.run(config, seconds=self.seconds, fidelity=Fidelity.FULL,
                                  timeout=self.full_timeout)
         if fidelity != Fidelity.SURROGATE:
@@ -144,6 +155,29 @@ class Harness:
                       seconds=time.perf_counter() - started,
                       trace=trace if keep_trace else None)
 
+    def isolated(self) -> bool:
+        """Whether full runs go to the worker process (its deadline, not an
+        alarm in this process, bounds them)."""
+        return self.worker is not None and self._shippable()
+
+    def _shippable(self) -> bool:
+        """Whether the full model can go to the worker (pickled once); if not,
+        it runs in-process and the worker's notes say why."""
+        if self._payload is None:
+            runner = FullRunner(self.system, self.property.text, self.stl_backend,
+                                self.full_timeout, self.seconds)
+            try:
+                self._payload = pickle.dumps(runner)
+            except Exception as exc:  # pickling runs the user's __reduce__s: any error
+                assert self.worker is not None
+                self.worker.notes.append(
+                    f"the full model of System {self.system.name!r} ran in-process: it "
+                    f"cannot be sent to the worker process ({type(exc).__name__}: {exc}); "
+                    f"define its components at module level to isolate it")
+                self.worker = None
+                return False
+        return True
+
     def check_repeatable(self, config: Mapping[str, Any], fidelity: str,
                          first: Trace | None = None) -> None:
         """Run ``config`` again (after ``first``, or twice) and require the same
@@ -186,6 +220,35 @@ class Harness:
                                         Fidelity.SURROGATE)
         if problem is not None:
             raise SimulationError(problem, config=dict(config))
+
+
+class FullRunner:
+    """What the worker process runs: the full model of one harness, built there.
+
+    Pickled by reference to this class, so the worker imports the plugin (and
+    the user's component modules) through pickle, once per System.
+    """
+
+    def __init__(self, system: System, formula: str, backend: str,
+                 timeout: float | None, seconds: float) -> None:
+        self.system, self.formula, self.backend = system, formula, backend
+        self.timeout, self.seconds = timeout, seconds
+        self._harness: Harness | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**vars(self), "_harness": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # built as it arrives in the worker, so that compiling the property
+        # counts against the worker's start-up, not against a run's budget
+        vars(self).update(state)
+        self._harness = Harness(self.system, self.formula, stl_backend=self.backend,
+                                full_timeout=self.timeout)
+        self._harness.seconds = self.seconds
+
+    def __call__(self, config: Mapping[str, Any]) -> Trace:
+        assert self._harness is not None
+        return self._harness.run(config, Fidelity.FULL)
 
 
 def closest_margins(trace: Trace, names: tuple[str, ...]) -> dict[str, float]:

@@ -88,6 +88,9 @@ OPTIONS = (
     Option("cps-margin", "transference margin: a surrogate 'satisfied' counts only when "
            "its robustness exceeds it; overrides every marker's margin and the margin "
            "learned from full runs (default: learned)", "float", None, "RHO", minimum=0.0),
+    Option("cps-full-inprocess", "run the full model in the pytest process instead of an "
+           "isolated worker process (for a debugger; a crash or a hang in the full model "
+           "then takes the session with it)", "bool", False),
     Option("cps-campaign", "campaign mode: run N surrogate examples per stl test past "
            "the first violation, collect the distinct violations, and write the table "
            "and the margin-space figure (also when interrupted)", "int", None, "N",
@@ -132,6 +135,7 @@ class Settings:
     full_timeout: float = _DEFAULTS["full_timeout"]
     escalate_budget: int = _DEFAULTS["escalate_budget"]
     margin: float | None = _DEFAULTS["margin"]
+    full_inprocess: bool = _DEFAULTS["full_inprocess"]
     conformance: int = _DEFAULTS["conformance"]
     full_factor: int = _DEFAULTS["full_factor"]
     campaign: int | None = _DEFAULTS["campaign"]

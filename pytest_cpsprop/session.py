@@ -29,6 +29,7 @@ from .results import CpsResult
 from .stl import as_property
 from .store import Store
 from .system import System
+from .worker import FullWorker
 
 __all__ = ["CpspropWarning", "RunState"]
 
@@ -45,6 +46,8 @@ class RunState:
     outcomes: dict[str, str] = field(default_factory=dict)
     notes: set[str] = field(default_factory=set)
     store_paths: dict[str, str] = field(default_factory=dict)
+    #: the process full-model runs go to (None: in-process, --cps-full-inprocess)
+    worker: FullWorker | None = None
 
 
 def header(state: RunState) -> str:
@@ -119,7 +122,7 @@ def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState
         try:
             system = get_system(request, spec)
             checked = run_check(request_for(item.nodeid, spec, system, settings),
-                                Store(settings.store), progress)
+                                Store(settings.store), progress, _worker(state))
         finally:
             if progress is not None:
                 progress.finish()
@@ -129,6 +132,8 @@ def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState
                            seed=settings.seed, profile=settings.profile, error=message)
         return Checked(result, error=CheckError(message))
     state.notes.update(checked.notes)
+    if state.worker is not None:
+        state.notes.update(state.worker.notes)
     full = checked.result.full
     if full and full.verdict == FullVerdict.SKIPPED and full.reason.endswith("not installed"):
         state.notes.add(f"full model skipped: {full.reason}; the surrogate "
@@ -136,6 +141,15 @@ def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState
     if checked.interrupted:  # a campaign stopped by Ctrl-C: report it, then stop
         request.session.shouldstop = "cpsprop campaign interrupted"
     return checked
+
+
+def _worker(state: RunState) -> FullWorker | None:
+    """The session's full-model worker process, made on first use."""
+    if state.settings.full_inprocess:
+        return None
+    if state.worker is None:
+        state.worker = FullWorker()
+    return state.worker
 
 
 def _load_heavy_modules() -> None:
@@ -256,7 +270,10 @@ def terminal_summary(tr: Any, state: RunState) -> None:
 
 
 def finish(state: RunState) -> None:
-    """Write the JSON report, once, on the controller."""
+    """Stop the full-model worker; write the JSON report, once, on the controller."""
+    if state.worker is not None:
+        state.worker.close()
+        state.worker = None
     if state.is_worker or state.settings.report is None:
         return
     doc = report.json_document(state.results, settings=state.settings, version=__version__,

@@ -21,7 +21,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s", "search_vs_random",
-            "agreement", "plugin_overhead", "transference")
+            "agreement", "plugin_overhead", "transference", "worker_overhead")
 #: The default test's sections: a few seconds together, against about 40 s for
 #: all of them (agreement and plugin_overhead are the costly ones).
 CHEAP = ("surrogate_vs_full", "stl_eval", "time_to_confirmed_s")
@@ -138,6 +138,13 @@ def check_transference(s) -> None:
     # the flawed controller's sample holds configurations the full model violates
     assert sum(f["full_violated"] for f in s["controllers"]["flawed"]["families"]
                .values()) > 0
+
+
+def check_worker_overhead(s) -> None:
+    assert s["configs"] >= 1 and len(s["runs"]) == s["configs"]
+    assert positive(s["inprocess_s"]) and positive(s["worker_s"]) and positive(s["start_s"])
+    assert math.isclose(s["ratio"], s["worker_s"] / s["inprocess_s"])
+    assert s["same_traces"] is True   # isolation changes where a run runs, not what it gives
 
 
 CHECKS = {name: globals()[f"check_{name}"] for name in SECTIONS}

@@ -1,0 +1,164 @@
+"""Full-model runs in a worker process: nothing a simulator does can end the session.
+
+A full model is the user's heaviest and least trusted code: a physics engine,
+bindings to C, sometimes a software-in-the-loop autopilot. Run in the pytest
+process, a ``sys.exit`` in it ends the session, an ``os._exit(0)`` ends it
+with exit status 0 and no output, a segmentation fault loses every
+counterexample, and a loop that swallows the timeout's exception hangs.
+
+So full-model runs go to one spawned worker process, reused from run to run
+(the simulator's start-up is paid once). The parent waits for each run with a
+hard deadline: past it the worker is killed and the run is a timeout; a worker
+that dies (exit, signal, out of memory) makes the run a fault that names the
+cause; a fresh worker takes the next run. The System travels to the worker
+once, pickled; one that cannot be pickled (a component class defined inside a
+function) runs in-process, and a note says so.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import pickle
+import signal
+import sys
+import time
+from typing import Any
+
+from .component import Trace
+from .errors import SimulationError, SimulationTimeout, missing_module
+
+#: seconds a worker may take to start and load a System before its first run
+START_TIMEOUT = 120.0
+
+
+class FullWorker:
+    """One worker process for full-model runs; started on first use."""
+
+    def __init__(self) -> None:
+        self._process: Any = None
+        self._conn: Any = None
+        self._loaded: set[str] = set()
+        self.started = 0            # workers started (a death starts a fresh one)
+        self.notes: list[str] = []
+
+    def run(self, key: str, payload: bytes, config: dict[str, Any],
+            timeout: float | None) -> Trace:
+        """One full run of ``config`` by ``payload`` (a pickled callable
+        ``config -> Trace``, ``harness.FullRunner``), known to the worker as ``key``."""
+        self._ensure()
+        if key not in self._loaded:
+            self._call(("load", key, payload), START_TIMEOUT, config)
+            self._loaded.add(key)
+        # the scheduler inside checks the clock too; this deadline is the hard one
+        limit = None if timeout is None else timeout * 1.1 + 1.0
+        reply = self._call(("run", key, config), limit, config, timeout)
+        assert isinstance(reply, Trace)
+        return reply
+
+    def close(self) -> None:
+        if self._process is not None:
+            with contextlib.suppress(OSError, ValueError):
+                self._conn.send(("stop",))
+            self._process.join(timeout=2.0)
+            if self._process.is_alive():
+                self._process.kill()
+                self._process.join(timeout=2.0)
+        self._process = self._conn = None
+        self._loaded.clear()
+
+    # -- the protocol ---------------------------------------------------------------
+    def _ensure(self) -> None:
+        if self._process is not None and self._process.is_alive():
+            return
+        context = multiprocessing.get_context("spawn")
+        parent, child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child, list(sys.path)),
+                                        daemon=True, name="cpsprop-full-model")
+        self._process.start()
+        child.close()
+        self._conn, self._loaded = parent, set()
+        self.started += 1
+
+    def _call(self, message: tuple[Any, ...], limit: float | None,
+              config: dict[str, Any], timeout: float | None = None) -> Any:
+        started = time.monotonic()
+        try:
+            self._conn.send(message)
+            ready = self._conn.poll(limit)
+        except (OSError, ValueError, EOFError):
+            ready = True   # the worker is gone: recv below says how
+        if not ready:
+            self._kill()
+            raise SimulationTimeout(
+                f"full run exceeded {timeout if timeout is not None else limit:g} s of "
+                f"wall time: the worker process running it was killed after "
+                f"{time.monotonic() - started:.1f} s", config=dict(config))
+        try:
+            status, value = self._conn.recv()
+        except (EOFError, OSError, pickle.UnpicklingError):
+            cause = self._death()
+            raise SimulationError(f"the full model's worker process died during the run "
+                                  f"({cause})", config=dict(config)) from None
+        if status == "ok":
+            return value
+        kind, message_text, fields = value
+        cls = SimulationTimeout if kind == "SimulationTimeout" else SimulationError
+        error = cls(message_text, component=fields.get("component"),
+                    time=fields.get("time"), config=fields.get("config") or dict(config))
+        missing = fields.get("missing")
+        if missing:
+            raise error from ModuleNotFoundError(f"No module named {missing!r}", name=missing)
+        raise error
+
+    def _kill(self) -> None:
+        if self._process is not None:
+            self._process.kill()
+            self._process.join(timeout=5.0)
+        self._process = self._conn = None
+        self._loaded = set()
+
+    def _death(self) -> str:
+        """Why the worker died, in words; it is then forgotten."""
+        process = self._process
+        if process is not None:
+            process.join(timeout=5.0)
+        code = None if process is None else process.exitcode
+        self._process = self._conn = None
+        self._loaded = set()
+        if code is None:
+            return "no exit status"
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            return f"killed by {name}"
+        return f"it exited with status {code}"
+
+
+def _serve(conn: Any, path: list[str]) -> None:
+    """The worker: load Systems, run them on the full model, reply."""
+    sys.path[:] = path
+    runners: dict[str, Any] = {}
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        if message[0] == "stop":
+            return
+        try:
+            if message[0] == "load":
+                _, key, payload = message
+                runners[key] = pickle.loads(payload)
+                conn.send(("ok", None))
+            else:
+                _, key, config = message
+                conn.send(("ok", runners[key](config)))
+        except Exception as exc:  # a user's fault: sent back as data, the worker lives on
+            fields = {k: getattr(exc, k, None) for k in ("component", "time", "config")}
+            fields["missing"] = missing_module(exc)   # the parent says "not installed"
+            text = str(exc) if isinstance(exc, SimulationError) else \
+                f"{type(exc).__name__}: {exc}"
+            conn.send(("error", (type(exc).__name__, text, fields)))

@@ -1,0 +1,117 @@
+"""Full-model runs in a worker process: whatever the full model does to its
+process (exit, os._exit, a segmentation fault, a hang that swallows the
+timeout), the session goes on, the verdict names the cause, and the
+counterexample is stored."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import yaml
+
+HOSTILE = textwrap.dedent('''
+    import ctypes
+    import os
+    import sys
+    import time
+
+    from toy_plant import Tank, tank_system
+
+    class ExitTank(Tank):
+        def step(self, t, bus):
+            if t > 0.5:
+                sys.exit(3)
+            return super().step(t, bus)
+
+    class HardExitTank(Tank):
+        def step(self, t, bus):
+            if t > 0.5:
+                os._exit(0)
+            return super().step(t, bus)
+
+    class SegfaultTank(Tank):
+        def step(self, t, bus):
+            if t > 0.5:
+                ctypes.string_at(0)
+            return super().step(t, bus)
+
+    class StubbornTank(Tank):
+        def step(self, t, bus):
+            while t > 0.5:
+                try:
+                    time.sleep(0.01)
+                except Exception:   # swallows the timeout's exception too
+                    continue
+            return super().step(t, bus)
+''')
+
+TESTS = "import pytest\nimport hostile\nfrom toy_plant import tank_system\n" + "".join(
+    textwrap.dedent(f'''
+
+        @pytest.fixture
+        def {name.lower()}():
+            return tank_system(patched=False, tank=hostile.{name})
+
+        @pytest.mark.stl("always(level < 10.0)", system="{name.lower()}", max_examples=60,
+                         full_timeout=1.0)
+        def test_{name}():
+            pass
+    ''') for name in ("ExitTank", "HardExitTank", "SegfaultTank", "StubbornTank")
+) + "\n\ndef test_after():\n    pass\n"
+
+
+def test_a_full_model_that_kills_its_process_is_a_named_fault_and_is_stored(toy):
+    toy.makepyfile(hostile=HOSTILE, test_hostile=TESTS)
+    result = toy.runpytest_subprocess("-p", "no:cacheprovider", "--cps-report=r.json")
+    assert result.ret == 1   # tests failed: never 0 with a counterexample found
+    result.assert_outcomes(failed=4, passed=1)   # and the session went on
+    tests = {t["nodeid"].rsplit("test_", 1)[-1]: t
+             for t in json.loads((toy.path / "r.json").read_text())["tests"]}
+    reasons = {name: t["full"]["reason"] for name, t in tests.items()}
+    assert tests["ExitTank"]["full"]["verdict"] == "error"
+    assert "exited with status 3" in reasons["ExitTank"]
+    assert "exited with status 0" in reasons["HardExitTank"]
+    assert "SIGSEGV" in reasons["SegfaultTank"]
+    assert tests["StubbornTank"]["full"]["verdict"] == "timeout"
+    assert "killed" in reasons["StubbornTank"]
+    stored = list((toy.path / ".cpsprop" / "store").glob("*.yaml"))
+    assert len(stored) == 4
+    for path in stored:
+        [entry] = yaml.safe_load(path.read_text())["entries"]
+        assert entry["kind"] == "full_fault" and entry["reason"]
+
+
+def test_in_process_is_still_there_for_a_debugger(toy):
+    toy.makepyfile(test_plain=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=60)
+        def test_rim(cps_result):
+            pass
+    '''))
+    result = toy.runpytest("-p", "no:cacheprovider", "--cps-full-inprocess")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*full       confirmed*"])
+
+
+def test_a_system_that_cannot_be_pickled_runs_in_process_with_a_note(toy):
+    toy.makepyfile(test_local=textwrap.dedent('''
+        import pytest
+        from toy_plant import Tank, tank_system
+
+        @pytest.fixture
+        def local_tank():
+            class LocalTank(Tank):   # defined in a function: cannot be pickled
+                pass
+            return tank_system(patched=False, tank=LocalTank)
+
+        @pytest.mark.stl("always(level < 10.0)", system="local_tank", max_examples=60)
+        def test_rim():
+            pass
+    '''))
+    result = toy.runpytest("-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*full       confirmed*",
+                                 "*note: the full model of System * ran in-process: it "
+                                 "cannot be sent to the worker process*"])
