@@ -11,6 +11,7 @@ Each default is written once, in :data:`OPTIONS`; the fields of
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -33,6 +34,7 @@ class Option:
     metavar: str | None = None
     minimum: float | None = None
     choices: tuple[str, ...] = ()
+    maximum: float | None = None
 
     @property
     def ini(self) -> str:
@@ -75,8 +77,9 @@ OPTIONS = (
            "which evaluates every operator), or rtamt (the reference; needs the extra "
            "pytest-cpsprop[rtamt], Python < 3.13)", "backend", "auto", "NAME",
            choices=BACKENDS),
-    Option("cps-full-timeout", "wall-clock seconds one full-model run may take (> 0)",
-           "float", 300.0, "SECONDS", minimum=0.001),
+    Option("cps-full-timeout", "wall-clock seconds one full-model run may take (> 0, at "
+           "most a million: about 11 days)", "float", 300.0, "SECONDS", minimum=0.001,
+           maximum=1e6),
     Option("cps-conformance", "configurations in the --cps-full conformance sample "
            "(boundary-biased and random)", "int", 20, "N", minimum=0),
     Option("cps-full-factor", "budget multiplier under --cps-full", "int", 5, "N",
@@ -175,6 +178,7 @@ def resolve(config: pytest.Config) -> Settings:
         if values[name] is not None:
             values[name] = (root / values[name]) if not Path(values[name]).is_absolute() \
                 else Path(values[name])
+    _check_paths(values)
     return Settings(cli=cli, **{o.setting: values[o.dest] for o in OPTIONS})
 
 
@@ -182,7 +186,7 @@ def _value(config: pytest.Config, opt: Option) -> Any:
     raw = config.getoption(opt.dest)
     source = f"--{opt.name}"
     if raw is None:
-        raw = config.getini(opt.ini)
+        raw = _ini(config, opt)
         source = f"ini option {opt.ini} (in {config.inipath})" if config.inipath \
             else f"ini option {opt.ini}"
         if raw is None or raw == "" or raw == []:
@@ -190,6 +194,41 @@ def _value(config: pytest.Config, opt: Option) -> Any:
     if opt.kind == "bool":
         return bool(raw)
     return _CONVERT[opt.kind](opt, raw, source)
+
+
+def _ini(config: pytest.Config, opt: Option) -> Any:
+    """An ini value; pytest's own conversion of a bool, with the option and
+    the file named when it fails."""
+    try:
+        return config.getini(opt.ini)
+    except (ValueError, pytest.UsageError) as exc:   # pytest 9 raises the latter
+        where = f" (in {config.inipath})" if config.inipath else ""
+        raise pytest.UsageError(f"ini option {opt.ini}{where}: expected true or false, "
+                                f"{exc}") from None
+
+
+def _check_paths(values: dict[str, Any]) -> None:
+    """Where the run will write must be writable, or the run stops now, before
+    any counterexample is found that it could not write. (A store that exists
+    but is read-only may be meant for replay alone: only a file there stops.)"""
+    for dest, flag, want_dir in (("cps_report", "--cps-report", False),
+                                 ("cps_artifacts", "--cps-artifacts", True),
+                                 ("cps_store", "--cps-store", True)):
+        path = values[dest]
+        if path is None:
+            continue
+        if want_dir and path.exists() and not path.is_dir():
+            raise pytest.UsageError(f"{flag}: {path} is a file; it must name a directory")
+        if not want_dir and path.is_dir():
+            raise pytest.UsageError(f"{flag}: {path} is a directory; it must name a file")
+        if dest == "cps_store":
+            continue
+        ancestor = path if want_dir else path.parent
+        while not ancestor.exists() and ancestor != ancestor.parent:
+            ancestor = ancestor.parent
+        if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+            raise pytest.UsageError(f"{flag}: cannot write {path}: {ancestor} is not a "
+                                    f"writable directory")
 
 
 _Converter = Callable[[Option, Any, str], Any]
@@ -207,6 +246,9 @@ def _number(cast: Callable[[str], Any], word: str) -> _Converter:
         if opt.minimum is not None and value < opt.minimum:
             raise pytest.UsageError(
                 f"{source}: must be at least {opt.minimum:g}, got {raw!r}")
+        if opt.maximum is not None and value > opt.maximum:
+            raise pytest.UsageError(
+                f"{source}: must be at most {opt.maximum:g}, got {raw!r}")
         return value
     return convert
 

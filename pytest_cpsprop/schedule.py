@@ -197,8 +197,29 @@ class Run:
 
         if self.rows:
             rows = self.rows
-            self.chunks.append(np.array(rows, dtype=float).reshape(len(rows), len(self.names)))
+            try:
+                table = np.array(rows, dtype=float).reshape(len(rows), len(self.names))
+            except (TypeError, ValueError):
+                self._not_a_number(rows)
+                raise
+            self.chunks.append(table)
             rows.clear()
+
+    def _not_a_number(self, rows: list[Any]) -> None:
+        """Name the value that is not a number: its signal, writer, time, run."""
+        offset = sum(len(c) for c in self.chunks)
+        for i, row in enumerate(rows):
+            values = row if isinstance(row, tuple) else (row,)   # one signal: a bare value
+            for name, value in zip(self.names, values, strict=True):
+                try:
+                    float(value)
+                except (TypeError, ValueError):
+                    writer = next((c.label for c in self.s.ordered if name in c.writes), "?")
+                    t = (offset + i) / self.s.sample_rate
+                    raise SimulationError(
+                        f"component {writer!r} wrote {value!r} to signal {name!r} at "
+                        f"t={t:.4f} s ({self.fidelity} run): a signal holds numbers",
+                        component=writer, time=t, config=dict(self.config)) from None
 
     def trace(self) -> Trace:
         import numpy as np

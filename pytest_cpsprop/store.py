@@ -174,7 +174,7 @@ def _read(path: Path) -> tuple[dict[str, Any], list[str]]:
 
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         return {}, [f"{path}: not a readable store file ({first}); left in place"]
     if not isinstance(data, dict):

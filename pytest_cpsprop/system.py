@@ -82,6 +82,14 @@ class System:
             self.sample_rate = float(min(rates))
         _check_rates(self.name, [*self.components, *self.stand_ins.values()],
                      self.sample_rate)
+        samples = self.duration * self.sample_rate
+        if abs(samples - round(samples)) > 1e-6:
+            # the property is judged on whole samples: a mission that ends
+            # between two would be judged on a bound the user never wrote
+            raise SystemDefinitionError(
+                f"System {self.name!r}: duration {self.duration!r} s is not a whole number "
+                f"of sample periods ({1.0 / self.sample_rate:g} s at sample_rate "
+                f"{self.sample_rate:g} Hz); make it a multiple of the period")
         self.pristine = Pristine([*self.components, *self.stand_ins.values()])
 
     # -- structure ----------------------------------------------------------

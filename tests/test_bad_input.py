@@ -1,0 +1,116 @@
+"""Bad input gets a clear error that names the cause, at the earliest moment:
+options at start-up, a System when it is built, a run when it goes wrong."""
+
+from __future__ import annotations
+
+import json
+import stat
+import textwrap
+
+import pytest
+
+from pytest_cpsprop import Component, Float, Space, System, simulate
+from pytest_cpsprop.errors import SimulationError, SystemDefinitionError
+
+MARKED = textwrap.dedent('''
+    import pytest
+
+    @pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=20)
+    def test_rim():
+        pass
+''')
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--cps-full-timeout=1e10"], "--cps-full-timeout: must be at most 1e+06, got '1e10'"),
+    (["--cps-report=out"], "--cps-report: */out is a directory; it must name a file"),
+    (["--cps-artifacts=a_file"], "--cps-artifacts: */a_file is a file; it must name a "
+                                 "directory"),
+    (["--cps-store=a_file"], "--cps-store: */a_file is a file; it must name a directory"),
+], ids=["timeout_overflow", "report_at_a_directory", "artifacts_at_a_file",
+        "store_at_a_file"])
+def test_an_option_that_cannot_work_is_a_usage_error_at_start_up(toy, args, message):
+    toy.makepyfile(MARKED)
+    (toy.path / "out").mkdir()
+    (toy.path / "a_file").write_text("not a directory\n")
+    result = toy.runpytest(*args)
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines([f"*{message}*"])
+
+
+def test_an_unwritable_report_directory_is_a_usage_error(toy, tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(stat.S_IRUSR | stat.S_IXUSR)
+    try:
+        probe = locked / "probe"
+        try:
+            probe.write_text("x")   # root writes anyway: nothing to test then
+            pytest.skip("running as a user who may write a read-only directory")
+        except PermissionError:
+            pass
+        toy.makepyfile(MARKED)
+        result = toy.runpytest(f"--cps-report={locked}/sub/report.json")
+        assert result.ret == pytest.ExitCode.USAGE_ERROR
+        result.stderr.fnmatch_lines(["*--cps-report: cannot write *: * is not a writable "
+                                     "directory*"])
+    finally:
+        locked.chmod(stat.S_IRWXU)
+
+
+def test_a_bool_ini_option_that_is_not_one_names_the_option_and_the_file(toy):
+    toy.makeini("[pytest]\ncps_full = maybe\n")
+    toy.makepyfile(MARKED)
+    result = toy.runpytest()
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*ini option cps_full (in *tox.ini): expected true or "
+                                 "false*maybe*"])
+
+
+def test_the_json_report_is_readable_by_the_group_like_the_store(toy):
+    toy.makepyfile(MARKED)
+    toy.runpytest("--cps-report=report.json")
+    mode = stat.S_IMODE((toy.path / "report.json").stat().st_mode)
+    assert mode == 0o644
+    assert json.loads((toy.path / "report.json").read_text())["tests"]
+
+
+class Level(Component):
+    name = "level"
+    writes = ("x",)
+    rate = 10.0
+
+    def reset(self, config):
+        return {"x": 0.0}
+
+    def step(self, t, bus):
+        return {"x": "high" if t >= 0.5 else 1.0}   # a string where a number belongs
+
+
+def test_a_duration_between_two_samples_is_an_error_when_the_system_is_built():
+    with pytest.raises(SystemDefinitionError, match=r"duration 12\.34 s is not a whole "
+                                                    r"number of sample periods \(0\.1 s "
+                                                    r"at sample_rate 10 Hz\)"):
+        System([Level()], Space([Float("k", 0.0, 1.0)]), duration=12.34)
+
+
+def test_a_string_written_to_a_signal_names_the_component_the_signal_and_the_time():
+    system = System([Level()], Space([Float("k", 0.0, 1.0)]), duration=2.0)
+    with pytest.raises(SimulationError, match=r"component 'level' wrote 'high' to signal "
+                                              r"'x' at t=0\.6000 s \(full run\): a signal "
+                                              r"holds numbers") as info:
+        simulate(system, {})
+    assert info.value.component == "level" and info.value.config == {"k": 0.0}
+
+
+def test_a_store_file_that_is_not_utf8_is_kept_and_the_search_runs(toy):
+    toy.makepyfile(MARKED)
+    first = toy.runpytest()
+    first.assert_outcomes(failed=1)
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    latin1 = "# edited by hand: caf\xe9\n".encode("latin-1") + path.read_bytes()
+    path.write_bytes(latin1)
+    again = toy.runpytest("-W", "default::pytest_cpsprop.session.CpspropWarning")
+    again.assert_outcomes(failed=1)   # the bug is found again by the search
+    again.stdout.fnmatch_lines(["*not a readable store file*"])
+    assert path.read_bytes() == latin1   # nothing overwritten that could not be read
