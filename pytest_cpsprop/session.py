@@ -232,7 +232,14 @@ def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None)
     entries = data.get("entries") or []
     margins = data.get("margins") or {}
     if entries or margins:
-        path, problems = Store(state.settings.store).record(result.nodeid, entries, margins)
+        try:
+            path, problems = Store(state.settings.store).record(result.nodeid, entries,
+                                                                margins)
+        except OSError as exc:   # a read-only or full disk must not end the session
+            state.notes.add(f"store: could not write the entries of {result.nodeid} "
+                            f"under {state.settings.store} ({type(exc).__name__}: {exc}); "
+                            f"its counterexample is in the report above")
+            return
         state.notes.update(problems)
         if entries:  # a learned margin alone is not news worth a summary line
             state.store_paths[result.nodeid] = str(path)

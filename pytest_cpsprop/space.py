@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from . import plainyaml
 from .errors import SpaceError
 
 if TYPE_CHECKING:
@@ -231,7 +232,9 @@ class Space:
         except OSError as exc:
             raise SpaceError(f"cannot read space file {path}: {exc}") from exc
         try:
-            data = yaml.safe_load(text)
+            data = plainyaml.load(text)
+        except plainyaml.AliasError as exc:
+            raise SpaceError(f"space file {path}, {exc}") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = f", line {mark.line + 1} column {mark.column + 1}" if mark else ""

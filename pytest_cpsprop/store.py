@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import plainyaml
 from .outcomes import EntryKind, EntryStatus
 
 try:
@@ -77,8 +78,8 @@ class Store:
         entries: list[dict[str, Any]] = []
         problems: list[str] = []
         margins: dict[str, Any] = {}
-        # The side file holds what was found while the main file was unreadable.
-        for path in (main, _recovered(main)):
+        # Side files hold what was found while the main file was unreadable.
+        for path in (main, *_side_files(main)):
             if not path.exists():
                 continue
             data, trouble = _read(path)
@@ -111,12 +112,8 @@ class Store:
         self.root.mkdir(parents=True, exist_ok=True)
         path = self.path_for(nodeid)
         with _locked(self.root):
-            data, problems = _read(path) if path.exists() else ({}, [])
-            if problems and path.exists() and not data.get("entries"):
-                path = _recovered(path)
-                data, _ = _read(path) if path.exists() else ({}, [])
-            current = {e.get("key"): e for e in data.get("entries", [])
-                       if isinstance(e, dict)}
+            path, data, problems = _target(path)
+            current = {e["key"]: e for e in data.get("entries", [])}
             order = list(current)
             for e in entries:
                 if e["key"] in current:
@@ -136,8 +133,43 @@ class Store:
         return path, problems
 
 
-def _recovered(path: Path) -> Path:
-    return path.with_name(path.stem + ".recovered.yaml")
+def _recovered(path: Path, n: int = 1) -> Path:
+    suffix = "" if n == 1 else f"-{n}"
+    return path.with_name(f"{path.stem}.recovered{suffix}.yaml")
+
+
+def _side_files(main: Path) -> list[Path]:
+    """The side files of ``main`` that exist, oldest name first."""
+    found = []
+    n = 1
+    while _recovered(main, n).exists() or n == 1:
+        if _recovered(main, n).exists():
+            found.append(_recovered(main, n))
+        n += 1
+    return found
+
+
+def _target(main: Path) -> tuple[Path, dict[str, Any], list[str]]:
+    """The file to write ``main``'s entries to, what it holds, and the problems.
+
+    ``main`` itself when it is missing or wholly readable. Otherwise it is left
+    byte for byte as it is, and the first side file that is missing or wholly
+    readable takes the entries; one that is not is skipped in turn.
+    """
+    problems: list[str] = []
+    candidates = [main] + [_recovered(main, n) for n in range(1, 100)]
+    for path in candidates:
+        if not path.exists():
+            return path, {}, problems
+        data, trouble = _read(path)
+        bad = [i + 1 for i, e in enumerate(data.get("entries", [])) if _entry_problem(e)]
+        if not trouble and not bad:
+            return path, data, problems
+        # an unreadable file's own message already says it is left in place
+        problems.extend(trouble or [f"{path}: entries {bad} are not store entries; left "
+                                    f"in place, byte for byte: what this run found goes "
+                                    f"to a side file next to it"])
+    raise OSError(f"{main}: 99 side files and none writable; clean the store up")
 
 
 def new_entry(prop: str, config: Mapping[str, Any], kind: EntryKind | str, *,
@@ -173,8 +205,8 @@ def _read(path: Path) -> tuple[dict[str, Any], list[str]]:
     import yaml
 
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        data = plainyaml.load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, plainyaml.AliasError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         return {}, [f"{path}: not a readable store file ({first}); left in place"]
     if not isinstance(data, dict):
@@ -199,10 +231,8 @@ def _entry_problem(entry: Any) -> str:
 
 
 def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
-    import yaml
-
     text = "# pytest-cpsprop counterexample store: review and commit it.\n" + \
-        yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=1000)
+        plainyaml.dump(doc)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
         os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the store from a CI group

@@ -15,7 +15,7 @@ from pytest_cpsprop.errors import SimulationError, SystemDefinitionError
 MARKED = textwrap.dedent('''
     import pytest
 
-    @pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=20)
+    @pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=300)
     def test_rim():
         pass
 ''')
@@ -114,3 +114,57 @@ def test_a_store_file_that_is_not_utf8_is_kept_and_the_search_runs(toy):
     again.assert_outcomes(failed=1)   # the bug is found again by the search
     again.stdout.fnmatch_lines(["*not a readable store file*"])
     assert path.read_bytes() == latin1   # nothing overwritten that could not be read
+
+
+def test_a_store_that_cannot_be_written_is_a_note_and_the_session_goes_on(toy, monkeypatch):
+    """Disk full (or a read-only directory, for a user without root): the
+    test still reports its verdicts and counterexample, later tests run."""
+    toy.makepyfile(MARKED + textwrap.dedent('''
+
+        def test_later():
+            pass
+    '''))
+    from pytest_cpsprop import store
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(store, "_atomic_write", full_disk)
+    result = toy.runpytest("-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1, passed=1)
+    result.stdout.fnmatch_lines(["*counterexample (shrunk; YAML*",
+                                 "*note: store: could not write the entries of "
+                                 "test_a_store_that_cannot_be_written*No space left on device*"])
+
+
+def test_entries_this_plugin_cannot_read_are_kept_byte_for_byte(toy):
+    toy.makepyfile(MARKED)
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    odd = path.read_text() + "- just a string\n- {no_key: 1}\n"
+    path.write_text(odd)
+    toy.runpytest("-p", "no:cacheprovider", "-W",
+                  "default::pytest_cpsprop.session.CpspropWarning").assert_outcomes(failed=1)
+    assert path.read_text() == odd           # never rewritten
+    side = path.with_name(path.stem + ".recovered.yaml")
+    assert side.exists()                      # what the run found went next to it
+
+
+def test_an_alias_bomb_in_a_store_file_is_refused_at_once(toy):
+    import time
+
+    toy.makepyfile(MARKED)
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
+        f"*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}]\n"
+        for i in range(8))
+    path.write_text(bomb)
+    started = time.perf_counter()
+    result = toy.runpytest("-p", "no:cacheprovider", "-W",
+                           "default::pytest_cpsprop.session.CpspropWarning")
+    assert time.perf_counter() - started < 60    # a guard against a hang, not a timing
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*not a readable store file (line 2: an alias (*a)*"])
+    assert path.read_text() == bomb
