@@ -91,6 +91,9 @@ OPTIONS = (
     Option("cps-margin", "transference margin: a surrogate 'satisfied' counts only when "
            "its robustness exceeds it; overrides every marker's margin and the margin "
            "learned from full runs (default: learned)", "float", None, "RHO", minimum=0.0),
+    Option("cps-lock-timeout", "seconds a run waits for another process's lock on the "
+           "store before it gives up on writing (its counterexamples are still reported)",
+           "float", 60.0, "SECONDS", minimum=0.0, maximum=1e6),
     Option("cps-full-inprocess", "run the full model in the pytest process instead of an "
            "isolated worker process (for a debugger; a crash or a hang in the full model "
            "then takes the session with it)", "bool", False),
@@ -139,6 +142,7 @@ class Settings:
     escalate_budget: int = _DEFAULTS["escalate_budget"]
     margin: float | None = _DEFAULTS["margin"]
     full_inprocess: bool = _DEFAULTS["full_inprocess"]
+    lock_timeout: float = _DEFAULTS["lock_timeout"]
     conformance: int = _DEFAULTS["conformance"]
     full_factor: int = _DEFAULTS["full_factor"]
     campaign: int | None = _DEFAULTS["campaign"]

@@ -122,7 +122,8 @@ def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState
         try:
             system = get_system(request, spec)
             checked = run_check(request_for(item.nodeid, spec, system, settings),
-                                Store(settings.store), progress, _worker(state))
+                                Store(settings.store, settings.lock_timeout), progress,
+                                _worker(state))
         finally:
             if progress is not None:
                 progress.finish()
@@ -233,8 +234,8 @@ def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None)
     margins = data.get("margins") or {}
     if entries or margins:
         try:
-            path, problems = Store(state.settings.store).record(result.nodeid, entries,
-                                                                margins)
+            store = Store(state.settings.store, state.settings.lock_timeout)
+            path, problems = store.record(result.nodeid, entries, margins)
         except OSError as exc:   # a read-only or full disk must not end the session
             state.notes.add(f"store: could not write the entries of {result.nodeid} "
                             f"under {state.settings.store} ({type(exc).__name__}: {exc}); "

@@ -20,7 +20,9 @@ import datetime as _dt
 import hashlib
 import os
 import re
+import sys
 import tempfile
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +38,8 @@ except ImportError:  # pragma: no cover (Windows: atomic replace still keeps fil
 from .results import plain
 
 VERSION = 1
+#: seconds a run waits for another process's store lock before it gives up
+LOCK_TIMEOUT = 60.0
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
@@ -62,8 +66,9 @@ def entry_key(prop: str, config: Mapping[str, Any]) -> str:
 class Store:
     """The store directory of one run."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, lock_timeout: float = LOCK_TIMEOUT) -> None:
         self.root = Path(root)
+        self.lock_timeout = lock_timeout
 
     def path_for(self, nodeid: str) -> Path:
         path = (self.root / file_name(nodeid)).resolve()
@@ -111,7 +116,8 @@ class Store:
             return self.path_for(nodeid), []
         self.root.mkdir(parents=True, exist_ok=True)
         path = self.path_for(nodeid)
-        with _locked(self.root):
+        with _locked(self.root, self.lock_timeout):
+            _remove_stale_temporaries(self.root)
             path, data, problems = _target(path)
             current = {e["key"]: e for e in data.get("entries", [])}
             order = list(current)
@@ -248,8 +254,9 @@ def _atomic_write(path: Path, doc: dict[str, Any]) -> None:
 
 
 @contextlib.contextmanager
-def _locked(directory: Path) -> Iterator[None]:
-    """An exclusive advisory lock on the store directory itself.
+def _locked(directory: Path, timeout: float = LOCK_TIMEOUT) -> Iterator[None]:
+    """An exclusive advisory lock on the store directory itself, waited for at
+    most ``timeout`` seconds (saying so on stderr while it waits).
 
     Locking the directory, not a file in it, leaves nothing behind for users
     who commit their store. Where flock is unavailable (Windows), atomic
@@ -260,8 +267,35 @@ def _locked(directory: Path) -> Iterator[None]:
         return
     fd = os.open(directory, os.O_RDONLY)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        deadline = time.monotonic() + timeout
+        said = False
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    raise OSError(f"the store lock on {directory} was held by another "
+                                  f"process for more than {timeout:g} s "
+                                  f"(--cps-lock-timeout)") from None
+                if not said:
+                    print(f"cpsprop: waiting for the store lock on {directory}, held by "
+                          f"another pytest-cpsprop process (at most {timeout:g} s)",
+                          file=sys.stderr, flush=True)
+                    said = True
+                time.sleep(0.05)
         yield
     finally:
         fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+
+
+def _remove_stale_temporaries(root: Path) -> None:
+    """Temporary files of writes that never finished (a killed run).
+
+    Called under the store lock: every writer holds it while its temporary
+    file exists, so any temporary file seen here is a dead writer's.
+    """
+    for tmp in root.glob("*.yaml*.tmp"):
+        with contextlib.suppress(OSError):
+            tmp.unlink()

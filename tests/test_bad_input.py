@@ -168,3 +168,36 @@ def test_an_alias_bomb_in_a_store_file_is_refused_at_once(toy):
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(["*not a readable store file (line 2: an alias (*a)*"])
     assert path.read_text() == bomb
+
+
+def test_a_held_store_lock_is_waited_for_a_bounded_time_then_reported(toy):
+    import fcntl
+    import os
+
+    toy.makepyfile(MARKED)
+    store = toy.path / ".cpsprop" / "store"
+    store.mkdir(parents=True)
+    fd = os.open(store, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)   # another process's lock, as far as the run can tell
+    try:
+        result = toy.runpytest_subprocess("-p", "no:cacheprovider", "--cps-lock-timeout=0.5")
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+    result.assert_outcomes(failed=1)
+    result.stderr.fnmatch_lines(["*cpsprop: waiting for the store lock on *, held by another "
+                                 "pytest-cpsprop process (at most 0.5 s)*"])
+    result.stdout.fnmatch_lines(["*counterexample (shrunk; YAML*",
+                                 "*note: store: could not write the entries of *the store "
+                                 "lock on * was held by another process for more than 0.5 s*"])
+
+
+def test_temporary_files_of_interrupted_writes_are_cleaned_up(toy):
+    toy.makepyfile(MARKED)
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
+    store = toy.path / ".cpsprop" / "store"
+    [path] = store.glob("*.yaml")
+    leftover = store / (path.name + "abc123.tmp")
+    leftover.write_text("half a write\n")
+    toy.runpytest("-p", "no:cacheprovider", "--cps-seed=1").assert_outcomes(failed=1)
+    assert not leftover.exists() and path.exists()
