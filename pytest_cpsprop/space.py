@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import plainyaml
 from .errors import SpaceError
+from .results import plain
 
 if TYPE_CHECKING:
     import random
@@ -158,6 +159,19 @@ class Choice(Param):
 
     def contains(self, value: Any) -> bool:
         return any(value == o and type(value) is type(o) for o in self.options)
+
+    def match(self, value: Any) -> Any:
+        """The option a stored ``value`` stands for: YAML keeps plain values, so
+        a numpy float comes back a float and a tuple a list. ``value`` itself
+        when no option matches (the space then says it does not fit)."""
+        if self.contains(value):
+            return value
+        stored = plain(value)
+        for o in self.options:
+            p = plain(o)
+            if p == stored and type(p) is type(stored):
+                return o
+        return value
 
 
 @dataclass(frozen=True)
@@ -302,6 +316,10 @@ class Space:
         declares are dropped; the rest must still fit.
         """
         kept = {k: v for k, v in config.items() if k in set(self.names)}
+        for name, value in kept.items():
+            p = self[name]
+            if isinstance(p, Choice):
+                kept[name] = p.match(value)
         return self.complete({**kept, **self.fixed()})
 
     def repair(self, config: Mapping[str, Any]) -> dict[str, Any]:

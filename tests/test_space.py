@@ -93,3 +93,27 @@ def test_complete_and_adapt():
         space.complete({"zz": 1})
     # A stored config replayed on a newer build: fixed parameters follow the build.
     assert space.adapt({"a": 0.3, "v": False, "gone": 1}) == {"a": 0.3, "v": True}
+
+
+def test_every_stored_choice_replays_on_the_unchanged_space():
+    """A Hypothesis round trip over every parameter kind: a configuration
+    drawn, written as the store writes it (plain YAML) and read back, adapts
+    to the same configuration, whatever the options' types."""
+    import numpy as np
+    from hypothesis import given, settings
+
+    from pytest_cpsprop import plainyaml
+    from pytest_cpsprop.results import plain
+
+    space = Space([Float("x", 0.0, 1.0), Int("n", 0, 5),
+                   Choice("numpy_float", [np.float64(0.5), np.float64(1.5)]),
+                   Choice("pair", [(1, 2), (3, 4)]), Choice("flag", [False, True]),
+                   Choice("word", ["a", "b"])])
+
+    @settings(max_examples=60, database=None, deadline=None)
+    @given(space.strategy())
+    def round_trip(config):
+        stored = plainyaml.load(plainyaml.dump(plain(config)))
+        assert space.adapt(stored) == config
+
+    round_trip()
