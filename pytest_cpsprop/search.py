@@ -87,7 +87,7 @@ class Search:
             out.best_config = dict(config)
         self._starts = sorted([*self._starts, (dict(config), rho)],
                               key=lambda s: s[1])[:3]
-        if rho >= 0 and (len(out.near) < NEAR or rho < out.near[-1][0]):
+        if rho >= 0:
             keep_near(out.near, rho, config)
         if self.progress is not None:
             self.progress(out.examples, out.best_robustness)
@@ -237,9 +237,13 @@ def keep_near(near: list[tuple[float, dict[str, Any]]], rho: float,
               config: Mapping[str, Any]) -> None:
     """Insert ``config`` in order of ``rho`` (lowest first), once per distinct
     configuration, keeping at most ``NEAR``."""
-    key = config_key(config)
-    if any(config_key(c) == key for _, c in near):
+    if len(near) >= NEAR and rho >= near[-1][0]:
         return
+    # the same configuration has the same robustness: compare keys only there
+    if any(r == rho for r, _ in near):
+        key = config_key(config)
+        if any(r == rho and config_key(c) == key for r, c in near):
+            return
     i = next((k for k, (r, _) in enumerate(near) if r > rho), len(near))
     near.insert(i, (rho, dict(config)))
     del near[NEAR:]
