@@ -186,14 +186,7 @@ def test_missing_pybullet_skips_the_full_model_with_one_note(toy):
 
 CONFORMANCE = """
 import pytest
-from toy_plant import ReducedTank, tank_system
-
-class OptimisticTank(ReducedTank):
-    '''Drains twice as fast as the real tank: it hides overfilling.'''
-    name = "optimistic_tank"
-    def step(self, t, bus):
-        self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
-        return {"level": self.level}
+from toy_plant import OptimisticTank, tank_system
 
 @pytest.fixture
 def optimistic():

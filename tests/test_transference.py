@@ -15,14 +15,7 @@ from pytest_cpsprop.transference import SAFETY, Margin
 
 OPTIMISTIC = textwrap.dedent('''
     import pytest
-    from toy_plant import ReducedTank, tank_system
-
-    class OptimisticTank(ReducedTank):
-        """Drains twice as fast as the real tank: it hides overfilling."""
-        name = "optimistic_tank"
-        def step(self, t, bus):
-            self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
-            return {"level": self.level}
+    from toy_plant import OptimisticTank, tank_system
 
     @pytest.fixture
     def optimistic():
@@ -129,21 +122,10 @@ def test_a_margin_given_on_the_marker_is_used_and_not_stored(toy):
     assert not list((toy.path / ".cpsprop" / "store").glob("*.yaml"))
 
 
-def test_decide_audits_the_policy_one_configuration_at_a_time(pytester):
-    import sys
-    from pathlib import Path
+def test_decide_audits_the_policy_one_configuration_at_a_time():
+    from toy_plant import OptimisticTank, tank_system
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from toy_plant import ReducedTank, tank_system
-
-    class Optimistic(ReducedTank):
-        name = "optimistic_tank"
-
-        def step(self, t, bus):
-            self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
-            return {"level": self.level}
-
-    system = tank_system(patched=False, stand_in=Optimistic)
+    system = tank_system(patched=False, stand_in=OptimisticTank)
     config = {"level0": 5.0, "setpoint": 9.5, "gain": 2.0}   # overfills for real
     unknown = decide(system, "always(level < 10.0)", config)
     assert unknown.surrogate.verdict == "satisfied"

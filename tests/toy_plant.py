@@ -62,6 +62,17 @@ class WrongTank(ReducedTank):
         return {"level": self.level}
 
 
+class OptimisticTank(ReducedTank):
+    """An unfaithful stand-in that drains twice as fast as the real tank: it
+    hides overfilling, where the surrogate is satisfied and the full model not."""
+
+    name = "optimistic_tank"
+
+    def step(self, t, bus):
+        self.level += (bus["inflow"] - 1.0 * self.level) / self.rate
+        return {"level": self.level}
+
+
 class Controller(Component):
     name = "controller"
     reads = ("level",)
