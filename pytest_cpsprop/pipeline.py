@@ -193,6 +193,7 @@ class Pipeline:
 
     def _escalate(self, cex: dict[str, Any], interrupted: bool = False) -> None:
         res = self.out.result
+        self._provisional(cex)
         run = escalate(self.harness, cex,
                        "interrupted (Ctrl-C)" if interrupted else self.request.skip_full)
         res.counterexample, res.full = dict(cex), run.verdict
@@ -282,6 +283,23 @@ class Pipeline:
             self.out.entries.append(new_entry(
                 req.formula, row["config"], EntryKind.MISSED, surrogate=row["surrogate"],
                 full=FullVerdict.CONFIRMED, full_robustness=row["full"]))
+
+    def _provisional(self, cex: dict[str, Any]) -> None:
+        """Store the counterexample before the full model runs, so that nothing
+        the full model does (or a kill of this process) can lose it; the entry
+        the check returns replaces it (same key)."""
+        if self.store is None or self.request.skip_full is not None:
+            return
+        res = self.out.result
+        entry = new_entry(self.request.formula, cex, EntryKind.SURROGATE_ONLY,
+                          surrogate=res.surrogate.robustness if res.surrogate else None,
+                          reason="provisional: stored before its escalation to the full "
+                                 "model, which did not finish")
+        try:
+            self.store.record(self.request.nodeid, [entry])
+        except OSError as exc:   # the entry still travels with the result
+            self.out.notes.append(f"store: the provisional entry of {self.request.nodeid} "
+                                  f"could not be written ({exc})")
 
     def _keep_margin(self) -> None:
         """What was learned of δ goes to the store (and so to later runs)."""

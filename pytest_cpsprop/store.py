@@ -124,6 +124,8 @@ class Store:
             for e in entries:
                 if e["key"] in current:
                     merged = {**current[e["key"]], **e}
+                    if "kind" in e and "reason" not in e:
+                        merged.pop("reason", None)   # a provisional entry's, now settled
                     merged["found"] = current[e["key"]].get("found", e.get("found"))
                     current[e["key"]] = merged
                 else:

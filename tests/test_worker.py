@@ -115,3 +115,52 @@ def test_a_system_that_cannot_be_pickled_runs_in_process_with_a_note(toy):
     result.stdout.fnmatch_lines(["*full       confirmed*",
                                  "*note: the full model of System * ran in-process: it "
                                  "cannot be sent to the worker process*"])
+
+
+def test_a_counterexample_is_stored_before_its_escalation(toy):
+    """A full model that kills the pytest process itself (here in-process,
+    where nothing can shield the session): the counterexample was stored
+    before the full model ran, so it is there after the kill."""
+    toy.makepyfile(killer=textwrap.dedent('''
+        import os
+        import signal
+
+        from toy_plant import Tank
+
+        class KillerTank(Tank):
+            def step(self, t, bus):
+                if t > 0.5:
+                    os.kill(os.getpid(), signal.SIGKILL)
+                return super().step(t, bus)
+    '''), test_killed=textwrap.dedent('''
+        import pytest
+        import killer
+        from toy_plant import tank_system
+
+        @pytest.fixture
+        def killer_tank():
+            return tank_system(patched=False, tank=killer.KillerTank)
+
+        @pytest.mark.stl("always(level < 10.0)", system="killer_tank", max_examples=300)
+        def test_rim():
+            pass
+    '''))
+    result = toy.runpytest_subprocess("-p", "no:cacheprovider", "--cps-full-inprocess")
+    assert result.ret not in (0, 1, 5)   # killed: no verdict came out
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    [entry] = yaml.safe_load(path.read_text())["entries"]
+    assert entry["kind"] == "surrogate_only" and entry["reason"].startswith("provisional")
+
+
+def test_a_settled_entry_keeps_no_provisional_reason(toy):
+    toy.makepyfile(test_plain=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="tank", max_examples=300)
+        def test_rim():
+            pass
+    '''))
+    toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    [entry] = yaml.safe_load(path.read_text())["entries"]
+    assert entry["kind"] == "confirmed" and "reason" not in entry
