@@ -39,7 +39,6 @@ class FullWorker:
         self._process: Any = None
         self._conn: Any = None
         self._loaded: set[str] = set()
-        self.started = 0            # workers started (a death starts a fresh one)
         self.notes: list[str] = []
 
     def run(self, key: str, payload: bytes, config: dict[str, Any],
@@ -78,7 +77,6 @@ class FullWorker:
         self._process.start()
         child.close()
         self._conn, self._loaded = parent, set()
-        self.started += 1
 
     def _call(self, message: tuple[Any, ...], limit: float | None,
               config: dict[str, Any], timeout: float | None = None) -> Any:

@@ -58,6 +58,18 @@ def test_an_unwritable_report_directory_is_a_usage_error(toy, tmp_path):
         locked.chmod(stat.S_IRWXU)
 
 
+def test_a_report_under_a_file_is_a_usage_error(toy):
+    """The same check as above, in a form that holds for root too (CI runs as
+    root, where a read-only directory is writable): a file where a directory
+    must be."""
+    toy.makepyfile(MARKED)
+    (toy.path / "a_file").write_text("not a directory\n")
+    result = toy.runpytest("--cps-report=a_file/sub/report.json")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--cps-report: cannot write *: */a_file is not a writable "
+                                 "directory*"])
+
+
 def test_a_bool_ini_option_that_is_not_one_names_the_option_and_the_file(toy):
     toy.makeini("[pytest]\ncps_full = maybe\n")
     toy.makepyfile(MARKED)

@@ -46,7 +46,9 @@ def test_a_stored_margin_that_cannot_be_read_starts_afresh():
         assert math.isinf(Margin.from_dict(bad).delta), bad
 
 
-def test_near_misses_of_an_optimistic_surrogate_reveal_the_missed_violation(toy):
+def optimistic_project(toy):
+    """The toy tank with its optimistic stand-in, one test of the rim, a budget
+    of ten near misses."""
     toy.makeconftest(toy.path.joinpath("conftest.py").read_text() + OPTIMISTIC)
     toy.makepyfile(test_near=textwrap.dedent('''
         import pytest
@@ -56,6 +58,10 @@ def test_near_misses_of_an_optimistic_surrogate_reveal_the_missed_violation(toy)
         def test_rim():
             pass
     '''))
+
+
+def test_near_misses_of_an_optimistic_surrogate_reveal_the_missed_violation(toy):
+    optimistic_project(toy)
     result = toy.runpytest("-p", "no:cacheprovider", "--cps-report=r.json")
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines([
@@ -243,15 +249,7 @@ def test_the_adversarial_sample_straddles_the_surrogate_s_decision_boundary():
 def test_a_stored_missed_violation_is_replayed_on_the_full_model(toy):
     """The surrogate never saw it fail: replayed on the surrogate it would
     read 'fixed'. On the full model it still fails, and says so."""
-    toy.makeconftest(toy.path.joinpath("conftest.py").read_text() + OPTIMISTIC)
-    toy.makepyfile(test_near=textwrap.dedent('''
-        import pytest
-
-        @pytest.mark.stl("always(level < 10.0)", system="optimistic", max_examples=40,
-                         escalate_budget=10)
-        def test_rim():
-            pass
-    '''))
+    optimistic_project(toy)
     toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
     again = toy.runpytest("-p", "no:cacheprovider", "--cps-report=r.json")
     again.assert_outcomes(failed=1)
