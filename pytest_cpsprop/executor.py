@@ -77,6 +77,9 @@ class Executor:
     width = 1
     #: whether :meth:`run_grouped` sends a group of runs as one task
     groups = False
+    #: whether the pytest process may share a store's replay with it: its
+    #: processes have cores of their own to run on (``LocalWorkers``)
+    shares_replays = False
 
     def __init__(self) -> None:
         self.notes: list[str] = []
@@ -113,11 +116,17 @@ class LocalWorkers(Executor):
 
     groups = True
 
-    def __init__(self, n: int = 1) -> None:
+    def __init__(self, n: int = 1, cores: int | None = None) -> None:
         super().__init__()
         self.width = n
+        #: the cores this pytest process may count on (``session_cores``)
+        self.cores = session_cores() if cores is None else cores
         # one worker may use every core; n side by side share them
-        self.threads = None if n == 1 else max(1, (os.cpu_count() or 1) // n)
+        self.threads = None if n == 1 else max(1, self.cores // n)
+        # the default single worker is the full model's, idle during a replay:
+        # a replay is shared with it only where a core is free for it; several
+        # workers were asked for, so they are used even on fewer cores
+        self.shares_replays = n > 1 or self.cores >= 2
         self._workers = [FullWorker(self.threads) for _ in range(n)]
         self._idle = list(self._workers)
         self._free = threading.Condition()
@@ -399,6 +408,21 @@ def run_on_cluster(key: str, payload: bytes, path: list[str],
             return "error", encode_error(SimulationError(
                 f"the full model called sys.exit({exc.code!r}) on a Dask worker")), \
                 time.perf_counter() - started
+
+
+def session_cores() -> int:
+    """The cores one pytest process may count on: those it may run on (its
+    CPU affinity, where the platform has one), shared evenly by the
+    session's xdist workers (which export ``PYTEST_XDIST_WORKER_COUNT``)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:   # no affinity on macOS and Windows
+        cores = os.cpu_count() or 1
+    try:
+        sessions = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    except ValueError:
+        sessions = 1
+    return max(1, cores // sessions)
 
 
 def make_executor(workers: int, cluster: str | None) -> Executor:

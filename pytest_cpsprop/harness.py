@@ -366,14 +366,15 @@ class Harness:
 
     def _groups_pay(self, n: int) -> bool:
         """Whether ``n`` surrogate runs should go to the executor in groups: it
-        runs groups on two or more local processes (``--cps-workers``: the
-        one worker process of the default is the full model's, and on a
-        loaded machine sharing with it was measured slower, not faster), and
-        ``n`` runs at the rate of those made here so far (at least
-        ``BATCH_PROBE``) would take ``GROUPS_PAY_SECONDS`` or more here."""
+        runs groups on local processes that have cores to run on
+        (``Executor.shares_replays``: the default single worker, the full
+        model's, only where this process has a second core; sharing one core
+        with it costs the pipe and gains nothing), and ``n`` runs at the rate
+        of those made here so far (at least ``BATCH_PROBE``) would take
+        ``GROUPS_PAY_SECONDS`` or more here."""
         runs, seconds = self._stepped
         return (self.executor is not None and self.executor.groups
-                and self.executor.width > 1 and runs >= BATCH_PROBE
+                and self.executor.shares_replays and runs >= BATCH_PROBE
                 and seconds / runs * n >= GROUPS_PAY_SECONDS)
 
     def _trace_bytes(self) -> int:

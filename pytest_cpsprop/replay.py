@@ -12,10 +12,11 @@ was satisfied) is replayed on the full model: the surrogate never saw it, so
 the surrogate passing it says nothing about whether it is fixed.
 
 A store can hold thousands of entries, and every one is replayed on every
-run. With two or more worker processes (``--cps-workers``) the surrogate
-runs of a large store are made ahead on them, many to a round trip
-(``Harness.prefetch_all``); each entry is still judged here, in store order,
-so the replays and their verdicts are those of a serial replay.
+run. Where the worker processes have cores to run on (two or more
+``--cps-workers``, or the default one with a second core free for it) the
+surrogate runs of a large store are made ahead on them, many to a round
+trip (``Harness.prefetch_all``); each entry is still judged here, in store
+order, so the replays and their verdicts are those of a serial replay.
 """
 
 from __future__ import annotations

@@ -19,9 +19,10 @@ import pytest
 import yaml
 from toy_plant import Controller, tank_system
 
+from pytest_cpsprop import executor as executor_module
 from pytest_cpsprop import harness as harness_module
 from pytest_cpsprop.errors import SimulationError
-from pytest_cpsprop.executor import LocalWorkers
+from pytest_cpsprop.executor import LocalWorkers, session_cores
 from pytest_cpsprop.harness import BATCH_PROBE, Harness
 from pytest_cpsprop.replay import replay
 from pytest_cpsprop.store import VERSION, file_name, new_entry
@@ -60,10 +61,14 @@ class RaisesOnSome(Controller):
         return super().reset(config)
 
 
-@pytest.fixture
-def workers(monkeypatch):
+@pytest.fixture(params=[(2, 2), (1, 2)], ids=["two-workers", "default-worker-spare-core"])
+def workers(monkeypatch, request):
+    """Two worker processes, or the default single one (the full model's)
+    where the pytest process has a second core for it."""
     monkeypatch.setattr(harness_module, "GROUPS_PAY_SECONDS", 0.0)   # 40 runs pay
-    executor = LocalWorkers(2)
+    width, cores = request.param
+    executor = LocalWorkers(width, cores=cores)
+    assert executor.shares_replays
     yield executor
     executor.close()
 
@@ -83,8 +88,15 @@ def test_replays_made_on_two_workers_are_the_serial_replays(workers):
     assert got.failing is not None
     # the probe, this process's third of the rest, and the first run of each of
     # the workers' groups again (checked); the workers made the others
-    assert grouped._stepped[0] == BATCH_PROBE + (40 - BATCH_PROBE) // 3 + groups(40, 2)
+    assert grouped._stepped[0] == here(40, workers.width)
     assert serial._stepped[0] == 40
+
+
+def here(n, width):
+    """The runs a grouped replay of ``n`` entries makes in this process: the
+    probe, its own share of the rest, and the first run of each of the
+    workers' groups again."""
+    return BATCH_PROBE + (n - BATCH_PROBE) // (width + 1) + groups(n, width)
 
 
 def groups(n, width):
@@ -124,7 +136,7 @@ def test_a_stored_missed_violation_gets_a_worker_between_the_groups(workers):
     expected, got = replay(serial, stored, "t::e"), replay(grouped, stored, "t::e")
     assert untimed(got) == untimed(expected)
     assert grouped.full_runs == serial.full_runs >= 2
-    assert grouped._stepped[0] == BATCH_PROBE + (38 - BATCH_PROBE) // 3 + groups(38, 2)
+    assert grouped._stepped[0] == here(38, workers.width)
 
 
 def test_a_run_that_kills_its_worker_is_made_in_process(workers):
@@ -132,8 +144,9 @@ def test_a_run_that_kills_its_worker_is_made_in_process(workers):
     system = tank_system(patched=False, controller=ExitsInAWorker)
     serial, grouped = serial_and_grouped(system, workers)
     assert untimed(replay(grouped, stored, "t::b")) == untimed(replay(serial, stored, "t::b"))
-    # the dead groups' runs were made here too
-    assert BATCH_PROBE + (40 - BATCH_PROBE) // 3 + groups(40, 2) < grouped._stepped[0] < 40
+    # the dead groups' runs were made here too (with one worker, every group
+    # holds a run that kills it, so all of them)
+    assert here(40, workers.width) < grouped._stepped[0] <= 40
 
 
 def test_a_fault_on_a_worker_is_raised_as_the_serial_replay_raises_it(workers):
@@ -149,12 +162,15 @@ def test_a_fault_on_a_worker_is_raised_as_the_serial_replay_raises_it(workers):
     assert other.value.config == one.value.config
 
 
-@pytest.mark.parametrize("width, pays", [(2, 2.0), (1, 0.0)], ids=["small", "one-worker"])
-def test_a_small_store_or_one_worker_process_replays_in_process(monkeypatch, width, pays):
+@pytest.mark.parametrize("width, cores, pays", [(2, 2, 2.0), (1, 1, 0.0)],
+                         ids=["small", "one-worker-one-core"])
+def test_a_small_store_or_a_worker_without_a_core_replays_in_process(monkeypatch, width,
+                                                                     cores, pays):
     # 40 toy runs are far below GROUPS_PAY_SECONDS; the default single worker
-    # process is the full model's, and a replay is not shared with it
+    # process is the full model's, and with no second core for it a replay
+    # is not shared with it
     monkeypatch.setattr(harness_module, "GROUPS_PAY_SECONDS", pays)
-    executor = LocalWorkers(width)
+    executor = LocalWorkers(width, cores=cores)
     try:
         h = Harness(tank_system(patched=False), PROP, executor=executor)
         replay(h, entries(40), "t::d")
@@ -162,6 +178,19 @@ def test_a_small_store_or_one_worker_process_replays_in_process(monkeypatch, wid
         assert all(w._process is None for w in executor._workers)   # none started
     finally:
         executor.close()
+
+
+@pytest.mark.parametrize("cpus, xdist, cores", [(2, None, 2), (2, "2", 1), (8, "3", 2),
+                                                (1, None, 1), (4, "junk", 4)])
+def test_a_session_counts_its_share_of_the_cores(monkeypatch, cpus, xdist, cores):
+    monkeypatch.setattr(executor_module.os, "sched_getaffinity", lambda pid: set(range(cpus)),
+                        raising=False)
+    monkeypatch.delenv("PYTEST_XDIST_WORKER_COUNT", raising=False)
+    if xdist is not None:
+        monkeypatch.setenv("PYTEST_XDIST_WORKER_COUNT", xdist)
+    assert session_cores() == cores
+    assert LocalWorkers(1).shares_replays == (cores >= 2)
+    assert LocalWorkers(2).shares_replays
 
 
 TEST = """
