@@ -8,7 +8,7 @@ through ``to_dict`` / ``from_dict``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields, is_dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, Any
 
@@ -19,11 +19,17 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def plain(value: Any) -> Any:
-    """``value`` made of plain Python values (numpy scalars become numbers,
-    outcome enums their strings), so YAML and JSON writers and xdist's
-    serializer all accept it."""
+    """``value`` made of plain Python values (records become dicts, numpy
+    scalars numbers, outcome enums their strings), so YAML and JSON writers
+    and xdist's serializer all accept it.
+
+    One pass, building new containers as it goes: ``dataclasses.asdict``
+    would deep-copy every value first, which a result with 10,000 replays
+    pays for in seconds."""
     if isinstance(value, Enum):
         return value.value
+    if is_dataclass(value) and not isinstance(value, type):
+        return {f.name: plain(getattr(value, f.name)) for f in fields(value)}
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -68,7 +74,8 @@ class Verdict:
     modes: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return plain(asdict(self))
+        out: dict[str, Any] = plain(self)
+        return out
 
 
 @dataclass
@@ -146,7 +153,8 @@ class CpsResult:
         return kind_of_violation(self.full.verdict if self.full else None)
 
     def to_dict(self) -> dict[str, Any]:
-        return plain(asdict(self))
+        out: dict[str, Any] = plain(self)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> CpsResult:
