@@ -43,7 +43,10 @@ class Campaigned:
 
     def summary(self, margins: list[str]) -> dict[str, Any]:
         n = self.examples
-        return {"runs": n, "violations": len(self.distinct),
+        # the test's row shows one counterexample's full verdict; this counts
+        # every distinct violation the full model confirmed
+        confirmed = sum(d.get("full") == FullVerdict.CONFIRMED for d in self.distinct)
+        return {"runs": n, "violations": len(self.distinct), "confirmed": confirmed,
                 "rate": len(self.distinct) / n if n else 0.0,
                 "interrupted": self.interrupted, "margins": margins}
 

@@ -174,6 +174,23 @@ def replay_lines(results: Iterable[R.CpsResult]) -> list[str]:
             for r in results for keys, status in replay_groups(r.replays)]
 
 
+def campaign_lines(results: Iterable[R.CpsResult]) -> list[str]:
+    """The campaigns of this run: per test, its runs, distinct violations, how
+    many of them the full model confirmed, and the violation rate."""
+    campaigns = [(r, r.campaign) for r in results if r.campaign]
+    if not campaigns:
+        return []
+    out = [f"{'campaign':<48} {'runs':>6} {'distinct violations':>20} {'confirmed':>10} "
+           f"{'rate':>7}"]
+    for r, c in campaigns:
+        name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
+        flag = " (interrupted)" if c["interrupted"] else ""
+        confirmed = c.get("confirmed", "-")   # reports of earlier releases lack it
+        out.append(f"{name:<48} {c['runs']:>6} {c['violations']:>20} {confirmed:>10} "
+                   f"{c['rate']:>7.1%}{flag}")
+    return out
+
+
 def counterexample_blocks(results: Iterable[R.CpsResult]) -> list[str]:
     """Details of every violation, also for tests that are expected to fail."""
     out = []

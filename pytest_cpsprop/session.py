@@ -316,16 +316,11 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         tr.write_line("")
         for line in replays:
             tr.write_line(line)
-    campaigns = [(r, r.campaign) for r in state.results if r.campaign]
+    campaigns = report.campaign_lines(state.results)
     if campaigns:
         tr.write_line("")
-        tr.write_line(f"{'campaign':<48} {'runs':>6} {'distinct violations':>20} "
-                      f"{'rate':>7}")
-        for r, c in campaigns:
-            name = r.nodeid if len(r.nodeid) <= 48 else "..." + r.nodeid[-45:]
-            flag = " (interrupted)" if c["interrupted"] else ""
-            tr.write_line(f"{name:<48} {c['runs']:>6} {c['violations']:>20} "
-                          f"{c['rate']:>7.1%}{flag}")
+        for line in campaigns:
+            tr.write_line(line)
     for path in sorted(state.store_paths.values()):
         tr.write_line(f"store: {path}")
     for note in sorted(state.notes):

@@ -76,6 +76,7 @@ def test_json_report_of_full_mode_and_campaign_validates(toy):
     doc = load(toy.path / "campaign.json")
     c = doc["tests"][0]["campaign"]
     assert c["runs"] == 30 and 0 < c["violations"] <= 30 and c["interrupted"] is False
+    assert c["confirmed"] == sum(d["full"] == "confirmed" for d in doc["tests"][0]["distinct"])
     # The campaign wrote its table and its margin-space scatter.
     [folder] = (toy.path / "art").iterdir()
     table = (folder / "campaign.csv").read_text().splitlines()
@@ -195,3 +196,30 @@ def test_tests_that_error_before_the_search_are_in_the_json_report(toy):
     [t] = load(toy.path / "r.json")["tests"]
     assert t["outcome"] == "error" and t["kind"] == "error"
     assert "names no fixture" in t["error"]
+
+
+CAMPAIGN_OF_A_WRONG_STAND_IN = """
+import pytest
+
+@pytest.mark.stl("always(level < 10.0)", system="wrong_tank", max_examples=40)
+def test_wrong():
+    pass
+"""
+
+
+def test_a_campaign_counts_the_violations_the_full_model_confirmed(toy):
+    # the overfilling stand-in violates on many configurations the real tank
+    # holds: the test's row shows the worst confirmed one, and the campaign
+    # line must not let that stand for all of them
+    toy.makepyfile(test_wrong=CAMPAIGN_OF_A_WRONG_STAND_IN)
+    result = toy.runpytest("--cps-campaign=40", "--cps-report=r.json", "-p", "no:randomly")
+    [t] = load(toy.path / "r.json")["tests"]
+    verdicts = [d["full"] for d in t["distinct"]]
+    confirmed = verdicts.count("confirmed")
+    assert 0 < confirmed < len(verdicts)   # both kinds occur
+    assert t["campaign"]["confirmed"] == confirmed
+    header = next(i for i, x in enumerate(result.outlines) if x.startswith("campaign "))
+    assert result.outlines[header].split()[1:5] == ["runs", "distinct", "violations",
+                                                    "confirmed"]
+    row = result.outlines[header + 1].split()
+    assert row[:4] == ["test_wrong.py::test_wrong", "40", str(len(verdicts)), str(confirmed)]
