@@ -191,6 +191,23 @@ def campaign_lines(results: Iterable[R.CpsResult]) -> list[str]:
     return out
 
 
+def store_lines(with_entries: Iterable[str], written: Iterable[Any]) -> list[str]:
+    """The store files of this run: each one that holds a counterexample of a
+    test, then those rewritten for learned guard margins alone (passing
+    tests' transference records), named up to ``NAMED_REPLAYS`` and counted
+    beyond: every one is a change to review and commit."""
+    named = sorted(set(with_entries))
+    out = [f"store: {path}" for path in named]
+    margins = sorted({str(p) for p in written} - set(named))
+    if len(margins) > NAMED_REPLAYS:
+        folders = sorted({str(Path(p).parent) for p in margins})
+        out.append(f"store: learned margins rewritten in {len(margins)} more files under "
+                   f"{', '.join(folders)}")
+    else:
+        out += [f"store: {path} (learned margins)" for path in margins]
+    return out
+
+
 def counterexample_blocks(results: Iterable[R.CpsResult]) -> list[str]:
     """Details of every violation, also for tests that are expected to fail."""
     out = []

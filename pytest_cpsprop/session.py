@@ -321,8 +321,9 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         tr.write_line("")
         for line in campaigns:
             tr.write_line(line)
-    for path in sorted(state.store_paths.values()):
-        tr.write_line(f"store: {path}")
+    for line in report.store_lines(state.store_paths.values(),
+                                   state.store.written if state.store else ()):
+        tr.write_line(line)
     for note in sorted(state.notes):
         tr.write_line(f"note: {note}")
 

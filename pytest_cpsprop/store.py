@@ -98,6 +98,8 @@ class Store:
         #: parses kept across sessions (None: every session parses its files)
         self.parses = parses
         self._cache: dict[Path, _Read] = {}
+        #: the files this Store rewrote: what a user has to review and commit
+        self.written: set[Path] = set()
 
     def path_for(self, nodeid: str) -> Path:
         path = (self.root / file_name(nodeid)).resolve()
@@ -167,6 +169,7 @@ class Store:
 
     def _write(self, path: Path, doc: dict[str, Any]) -> None:
         raw = _atomic_write(path, doc)
+        self.written.add(path)
         st = path.stat()
         data = plain(doc)   # what the text written parses to (tests/test_store_cache.py)
         self._cache[path] = _Read((st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns),

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -357,3 +358,34 @@ def test_a_second_identical_run_leaves_the_committed_store_as_it_was(toy):
     assert b"transference" in first         # the escalation taught a margin
     toy.runpytest("-p", "no:cacheprovider").assert_outcomes(failed=1)
     assert path.read_bytes() == first
+
+
+def test_the_summary_names_a_store_file_rewritten_for_learned_margins_alone(toy):
+    # a passing test's escalations teach the margin: the file changes, so the
+    # user must see it to commit it; a run that teaches nothing new is silent
+    toy.makepyfile(test_margins=textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=20)
+        def test_rim():
+            pass
+    '''))
+    first = toy.runpytest("-p", "no:cacheprovider", "-p", "no:randomly")
+    first.assert_outcomes(passed=1)
+    [path] = (toy.path / ".cpsprop" / "store").glob("*.yaml")
+    assert f"store: {path.resolve()} (learned margins)" in first.outlines
+    before = path.read_bytes()
+    again = toy.runpytest("-p", "no:cacheprovider", "-p", "no:randomly")
+    assert path.read_bytes() == before
+    assert not [line for line in again.outlines if line.startswith("store:")]
+
+
+def test_many_files_rewritten_for_margins_are_counted_in_one_line():
+    from pytest_cpsprop.report import store_lines
+
+    failing = "/s/t.py_a.yaml"
+    written = [Path(failing), *(Path(f"/s/t.py_{i}.yaml") for i in range(5))]
+    assert store_lines([failing], written) == [
+        f"store: {failing}", "store: learned margins rewritten in 5 more files under /s"]
+    assert store_lines([], written[:2]) == [f"store: {written[1]} (learned margins)",
+                                            f"store: {written[0]} (learned margins)"]
