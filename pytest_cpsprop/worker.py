@@ -107,12 +107,17 @@ class FullWorker:
             return
         context = multiprocessing.get_context("spawn")
         parent, child = context.Pipe()
-        self._process = context.Process(target=_serve,
-                                        args=(child, list(sys.path), self.threads),
-                                        daemon=True, name="cpsprop-full-model")
-        self._process.start()
-        child.close()
-        self._conn, self._loaded = parent, set()
+        process = context.Process(target=_serve, args=(child, list(sys.path), self.threads),
+                                  daemon=True, name="cpsprop-full-model")
+        try:
+            process.start()
+        except BaseException:   # e.g. started while the main module is being imported
+            parent.close()
+            raise
+        finally:
+            child.close()
+        # kept only once started: close() then always has a process and its pipe
+        self._process, self._conn, self._loaded = process, parent, set()
 
     def _call(self, message: tuple[Any, ...], limit: float | None,
               config: dict[str, Any], timeout: float | None = None) -> Any:

@@ -6,10 +6,14 @@ counterexample is stored."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 import textwrap
 from pathlib import Path
 
+import pytest
 import yaml
+
+from pytest_cpsprop.worker import FullWorker
 
 #: the hostile full models (tests/hostile_plant.py), copied into each project
 HOSTILE = (Path(__file__).resolve().parent / "hostile_plant.py").read_text(encoding="utf-8")
@@ -164,3 +168,20 @@ def test_workers_side_by_side_cap_their_blas_threads(monkeypatch):
     assert LocalWorkers(1).threads is None
     alone = _thread_env(FullWorker())
     assert alone.pop("MKL_NUM_THREADS") == "3" and set(alone.values()) == {None}
+
+
+def test_a_worker_that_could_not_start_can_still_be_closed(monkeypatch):
+    # multiprocessing refuses to start a process while the main module is being
+    # imported (a script without a __main__ guard): that error is the caller's
+    # to see, and closing the executor afterwards must not raise another one
+    class Refuses(multiprocessing.get_context("spawn").Process):
+        def start(self):
+            raise RuntimeError("bootstrapping")
+
+    context = multiprocessing.get_context("spawn")
+    monkeypatch.setattr(type(context), "Process", Refuses)
+    worker = FullWorker()
+    with pytest.raises(RuntimeError, match="bootstrapping"):
+        worker._ensure()
+    worker.close()
+    assert worker._process is None
