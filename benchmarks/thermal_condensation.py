@@ -4,9 +4,10 @@ The ``thermal_condensation`` section of ``benchmarks/run.py`` (issue 17, item
 4). Both models step the same sequence of heat and airspeed values (a
 deterministic walk over 1-8 W and 0-15 m/s, one value per 2 s thermal step,
 from the steady state at 15 C): the full network (``thermal.FullPack``: K(u)
-assembled and one dense solve of all its nodes per step) and the condensed
-one (``thermal.CondensedPack``: ``AffineCondensation.evaluate`` at the step's
-airspeed, then one solve of the kept nodes). Reported: the median seconds per
+assembled and one direct solve of all its nodes per step) and the condensed
+one (``thermal.CondensedPack``: the condensed step's operator, affine in the
+convection coefficient, through a ``SymmetricPencil`` diagonalised offline:
+two products of the kept size per step, no solve). Reported: the median seconds per
 step of each over ``repeats`` passes, their ratio (target >= 10), the state
 dimensions, the one-off offline cost of the condensation, and the largest
 difference of the mean cell temperature on the sequence.

@@ -24,6 +24,10 @@ that states the remaining difference in numbers:
     complements, so the cheap online stage is exact only when the internal block
     does not vary with mu; otherwise one solve of size |i| per mu is needed.
     Both are behind one API; which one applies is read off the terms.
+``SymmetricPencil``
+    Solves ``(A + s E) x = b`` for any scalar s from one offline generalised
+    eigendecomposition: an operator with one parameter in a symmetric term
+    is stepped with matrix products instead of a solve per value.
 ``StateSpace`` / ``residualize``
     Singular perturbation of ``x' = A x + B u, y = C x + D u``: fast states are
     frozen at their quasi-steady value (x2' = 0). The DC gain is preserved
@@ -61,6 +65,7 @@ __all__ = [
     "Response",
     "SignalFidelity",
     "StateSpace",
+    "SymmetricPencil",
     "compare_traces",
     "condense",
     "expm",
@@ -594,6 +599,87 @@ class AffineCondensation:
         return _condense_blocks(b["pp"], b["pi"], b["ip"], b["ii"], Fp, Fi,
                                 self.keep, self.internal, self.n,
                                 symmetric=self._symmetric, max_cond=self.max_cond)
+
+
+# ---------------------------------------------------------------------------
+# one-parameter symmetric operators
+# ---------------------------------------------------------------------------
+
+class SymmetricPencil:
+    """Solves ``(A + s E) x = b`` for many values of the scalar ``s``, with no solve.
+
+    Why: an operator that moves with one parameter through a fixed symmetric
+    term -- a convection coefficient on a few faces, a spring rate -- is
+    refactored for every value in a time loop, and at small sizes the solve's
+    fixed cost is most of a step. With A symmetric positive definite and E
+    symmetric, the pair is diagonalised at once (the generalised symmetric
+    eigenproblem): ``V^T A V = I`` and ``V^T E V = diag(mu)``, so::
+
+        (A + s E)^-1 = V diag(1 / (1 + s mu)) V^T
+
+    exactly, for every s. Offline: the Cholesky factor A = L L^T, the
+    eigenvectors Q of ``L^-1 E L^-T`` and ``V = L^-T Q``. Online: two
+    matrix-vector products and a scaling of size n. Its rounding is that of a
+    backward-stable solve with A (about cond(A) eps relative); A's condition
+    number is checked offline against ``max_cond``.
+
+    ``s`` must keep ``A + s E`` positive definite (all ``1 + s mu > 0``):
+    ``low < s < high``; outside, :meth:`solve` raises :class:`ReductionError`.
+    """
+
+    def __init__(self, A, E, *, max_cond: float = DEFAULT_MAX_COND) -> None:
+        A, E = _symmetric(A, "A"), _symmetric(E, "E")
+        if A.shape != E.shape:
+            raise ReductionError(f"A has shape {A.shape} but E has {E.shape}")
+        try:
+            L = np.linalg.cholesky(A)
+        except np.linalg.LinAlgError as exc:
+            raise ReductionError("A is not positive definite (Cholesky failed)") from exc
+        scale = np.linalg.eigvalsh(A)
+        if scale[0] * max_cond < scale[-1]:
+            raise ReductionError(f"A is ill-conditioned: condition number "
+                                 f"{scale[-1] / scale[0]:.1e} > max_cond={max_cond:.0e}")
+        L_inv = np.linalg.solve(L, np.eye(len(A)))
+        M = L_inv @ E @ L_inv.T
+        mu, Q = np.linalg.eigh(0.5 * (M + M.T))
+        # E of low rank (a parameter on a few unknowns) has exact zeros there,
+        # which eigh returns as rounding of either sign: they are zeros
+        mu[np.abs(mu) <= len(A) * np.finfo(float).eps * np.max(np.abs(mu), initial=0.0)] = 0.0
+        self.n = len(A)
+        self.mu = mu
+        self.V = L_inv.T @ Q
+        self.Vt = np.ascontiguousarray(self.V.T)
+        top, bottom = float(mu[-1]), float(mu[0])
+        self.low = -1.0 / top if top > 0.0 else -math.inf
+        self.high = -1.0 / bottom if bottom < 0.0 else math.inf
+
+    def __repr__(self) -> str:
+        return f"<SymmetricPencil n={self.n}, s in ({self.low:.3g}, {self.high:.3g})>"
+
+    def project(self, b) -> np.ndarray:
+        """``V^T b``: a right-hand side (or a matrix of them) in the pencil's
+        coordinates, to prepare the fixed parts of a load offline."""
+        return self.Vt @ np.asarray(b, dtype=float)
+
+    def solve_projected(self, s: float, y: np.ndarray) -> np.ndarray:
+        """``x`` with ``(A + s E) x = b``, given ``y = V^T b`` (:meth:`project`)."""
+        if not self.low < s < self.high:
+            raise ReductionError(f"A + s E is not positive definite at s = {s!r} "
+                                 f"(it is for {self.low:.6g} < s < {self.high:.6g})")
+        return self.V @ (y / (1.0 + s * self.mu))
+
+    def solve(self, s: float, b) -> np.ndarray:
+        """``x`` with ``(A + s E) x = b``."""
+        return self.solve_projected(s, self.project(b))
+
+
+def _symmetric(M, what: str) -> np.ndarray:
+    """``M`` as a symmetric matrix: symmetric to rounding, then made exactly so."""
+    M = _square(M, what)
+    gap = float(np.max(np.abs(M - M.T), initial=0.0))
+    if gap > 1e-12 * float(np.max(np.abs(M), initial=0.0)):
+        raise ReductionError(f"{what} is not symmetric (largest |{what} - {what}^T| {gap:.3e})")
+    return 0.5 * (M + M.T)
 
 
 # ---------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from pytest_cpsprop.errors import CpsError, ReductionError
 from pytest_cpsprop.reduction import (
     AffineCondensation,
     StateSpace,
+    SymmetricPencil,
     compare_traces,
     condense,
     expm,
@@ -408,6 +409,53 @@ def test_affine_singular_fixed_internal_block_is_refused_offline():
     port[0, 0] = 1.0
     with pytest.raises(ReductionError, match=r"internal block Kii \(indices \[1, 2, 3, 4\]\)"):
         AffineCondensation([K, port], [0])
+
+
+# ---------------------------------------------------------------------------
+# one-parameter symmetric operators
+# ---------------------------------------------------------------------------
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 24), rank=st.integers(0, 24), seed=st.integers(0, 2**32 - 1),
+       s=st.floats(0.0, 1e3))
+def test_pencil_solves_as_a_direct_solve_does(n, rank, seed, s):
+    """(A + s E)^-1 b from the pencil is the LU solve's, to rounding, for E
+    of any rank, positive semidefinite or indefinite (then inside its range)."""
+    rng = np.random.default_rng(seed)
+    A = random_spd(rng, n)
+    U = rng.standard_normal((n, min(rank, n)))
+    E = U @ np.diag(rng.uniform(-1.0, 1.0, U.shape[1])) @ U.T
+    pencil = SymmetricPencil(A, E)
+    s = min(s, 0.5 * pencil.high)
+    b = rng.standard_normal(n)
+    direct = np.linalg.solve(A + s * E, b)
+    assert relative(pencil.solve(s, b), direct) < 1e-9
+
+
+def test_pencil_of_a_positive_semidefinite_term_holds_for_every_positive_s():
+    rng = np.random.default_rng(5)
+    A, U = random_spd(rng, 6), rng.standard_normal((6, 2))
+    pencil = SymmetricPencil(A, U @ U.T)
+    assert pencil.high == math.inf and pencil.low < 0
+    b = rng.standard_normal(6)
+    for s in (0.0, 1e-3, 7.0, 1e6):
+        assert relative(pencil.solve(s, b), np.linalg.solve(A + s * U @ U.T, b)) < 1e-9
+    y = pencil.project(b)
+    assert np.array_equal(pencil.solve_projected(7.0, y), pencil.solve(7.0, b))
+
+
+def test_pencil_refuses_what_it_cannot_solve():
+    A = np.diag([2.0, 1.0])
+    with pytest.raises(ReductionError, match="not positive definite"):
+        SymmetricPencil(-A, A)
+    with pytest.raises(ReductionError, match="not symmetric"):
+        SymmetricPencil(A, np.array([[0.0, 1.0], [0.0, 0.0]]))
+    with pytest.raises(ReductionError, match="ill-conditioned"):
+        SymmetricPencil(np.diag([1.0, 1e-14]), A)
+    pencil = SymmetricPencil(A, -np.eye(2))    # A - s I: singular at s = 1
+    assert pencil.high == pytest.approx(1.0)
+    with pytest.raises(ReductionError, match=r"not positive definite at s = 1\.5"):
+        pencil.solve(1.5, np.ones(2))
 
 
 # ---------------------------------------------------------------------------

@@ -67,6 +67,7 @@ class WrongPack(CondensedPack):
         super().__init__()
         self.capacity = np.diag(self.network.capacity[list(self.keep)])
         self._c_dt = self.capacity / self.dt
+        self._pencils(self.network)     # the step's operator from the wrong capacity
 
 
 _WRONG: list[WrongPack] = []
@@ -205,6 +206,21 @@ def test_the_online_stage_equals_a_condensation_from_scratch():
     direct = condense(net.operator(h), net.load(2.5, h, -5.0), reduced.keep)
     assert np.allclose(online.K, direct.K, rtol=1e-10, atol=1e-12)
     assert np.allclose(online.F, direct.F, rtol=1e-10, atol=1e-12)
+
+
+def test_the_condensed_step_is_the_solve_of_the_online_stage():
+    """advance() and steady() go through pencils in h, no solve; they give the
+    temperatures that a solve of the online stage's K~(u), F~(u) gives."""
+    reduced = condensed_pack()
+    state = reduced.steady(3.0, 2.0, 10.0)
+    for q, u, ambient in ((0.0, 0.0, -20.0), (2.5, 7.0, -5.0), (8.0, 15.0, 40.0)):
+        online = reduced.condensed(q, u, ambient)
+        assert online.F is not None
+        step = np.linalg.solve(reduced.capacity / reduced.dt + online.K,
+                               reduced.capacity / reduced.dt @ state + online.F)
+        assert np.allclose(reduced.advance(state, q, u, ambient), step, rtol=0, atol=1e-11)
+        assert np.allclose(reduced.steady(q, u, ambient), online.solve_kept(),
+                           rtol=0, atol=1e-11)
 
 
 # -- the error bound -------------------------------------------------------------------

@@ -70,7 +70,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pytest_cpsprop.reduction import AffineCondensation, Condensed, condense
+from pytest_cpsprop.errors import ReductionError
+from pytest_cpsprop.reduction import (
+    AffineCondensation,
+    Condensed,
+    SymmetricPencil,
+    condense,
+)
 
 from . import constants as K
 
@@ -357,8 +363,15 @@ class CondensedPack:
     """The network condensed onto ``keep`` with ``AffineCondensation`` (exact path).
 
     Offline: the affine condensation (one LU of the constant internal block)
-    and the Guyan capacity ``C~ = G^T C G``. Online, per step: ``evaluate``
-    at (1, h(u)) and (q, h(u) T_a), then one solve of the kept size.
+    and the Guyan capacity ``C~ = G^T C G``. h(u) touches only kept nodes, so
+    the condensed operator is affine in h with the kept block of K_conv as its
+    slope, ``K~(u) = K~_0 + h(u) K_conv,pp``, and the load is
+    ``F~ = q F~_gen + h T_a F_conv,p``: the implicit Euler operator
+    ``C~/dt + K~(u)`` and the steady one ``K~(u)`` are each a
+    ``SymmetricPencil`` in h, diagonalised once offline. Online, per step:
+    two products of the kept size and a scaling, no solve; the same
+    temperatures as a solve of ``C~/dt + K~(u)`` to rounding
+    (``tests/test_thermal.py``).
     """
 
     name = "condensed"
@@ -382,6 +395,27 @@ class CondensedPack:
         self._mean_conv = float(w @ self.affine.evaluate([1.0, 0.0], [0.0, 1.0]).expand(nothing))
         self._c_dt = self.capacity / dt
         self.dimension = len(self.keep)
+        self._pencils(net)
+
+    def _pencils(self, net: Network) -> None:
+        """The step and the steady state as pencils in h (see the class docstring)."""
+        keep, internal = list(self.keep), self.affine.internal
+        if (np.any(net.K_conv[internal]) or np.any(net.K_conv[:, internal])
+                or np.any(net.F_conv[internal])):
+            raise ReductionError("the convection touches an eliminated node: K~ is not "
+                                 "affine in h, keep the tray's faces")
+        base = self.affine.evaluate((1.0, 0.0), (1.0, 0.0))     # K~_0 and F~_gen
+        assert base.F is not None
+        slope = net.K_conv[np.ix_(keep, keep)]
+        self._step = SymmetricPencil(self._c_dt + base.K, slope)
+        # K~_0 alone is singular (all the heat leaves by convection): the
+        # steady pencil starts at the least h, natural convection
+        self._still = K.H_NATURAL
+        self._rest = SymmetricPencil(base.K + self._still * slope, slope)
+        gen, conv = base.F, net.F_conv[keep]
+        self._step_state = self._step.project(self._c_dt)      # V^T C~/dt
+        self._step_gen, self._step_conv = self._step.project(gen), self._step.project(conv)
+        self._rest_gen, self._rest_conv = self._rest.project(gen), self._rest.project(conv)
 
     def condensed(self, q: float, airspeed: float, ambient: float) -> Condensed:
         """The online stage at one parameter value: K~ and F~ (and recovery)."""
@@ -389,13 +423,17 @@ class CondensedPack:
         return self.affine.evaluate((1.0, h), (q, h * ambient))
 
     def steady(self, q: float, airspeed: float, ambient: float) -> np.ndarray:
-        return self.condensed(q, airspeed, ambient).solve_kept()
+        """``K~(u) T_p = F~``, through the steady pencil."""
+        h = convection_coefficient(airspeed)
+        return self._rest.solve_projected(
+            h - self._still, q * self._rest_gen + (h * ambient) * self._rest_conv)
 
     def advance(self, state: np.ndarray, q: float, airspeed: float,
                 ambient: float) -> np.ndarray:
-        c = self.condensed(q, airspeed, ambient)
-        assert c.F is not None
-        return np.linalg.solve(self._c_dt + c.K, self._c_dt @ state + c.F)
+        """``(C~/dt + K~(u)) T_p+ = C~/dt T_p + F~``, through the step's pencil."""
+        h = convection_coefficient(airspeed)
+        return self._step.solve_projected(
+            h, self._step_state @ state + q * self._step_gen + (h * ambient) * self._step_conv)
 
     def expand(self, state: np.ndarray, q: float, airspeed: float,
                ambient: float) -> np.ndarray:
