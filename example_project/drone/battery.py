@@ -203,75 +203,83 @@ class BatteryMonitor(Flowing):
         and the airspeed of the period are running sums (``cumsum`` adds left
         to right, as the steps do); the periods are advanced one by one, a
         network step each. The forecast is the stepped run to the last bit.
+
+        The three sums share one array, ``runs``: row k holds them after k
+        steps, so a commit reads its state there; a period's three are one
+        ``np.add.accumulate`` down the rows (``np.cumsum``'s own loop, without
+        its wrapper, which costs more than the sums of a period). A period's sums start in
+        the row where the last one ended, overwritten with where that
+        period left them (the charge, clipped at 0 as ``step`` clips it; no
+        heat and no airflow yet).
         """
         thrust = np.asarray(inputs["thrust"], dtype=float)
         air = np.asarray(inputs["airspeed"], dtype=float)
         n = len(thrust)
         lift = np.where(thrust > 0.0, thrust, 0.0)
         power = lift * np.sqrt(lift) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
-        soc = np.empty(n)
-        loss = np.empty(n)
-        temp = np.empty(n)
-        resistance = np.empty(n)
-        saved = (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain,
-                 self._heat, self._air, self.phase)
+        squared = power * power
+        runs = np.empty((n + 1, 3))
+        charge, heat, airflow = runs[:, 0], runs[:, 1], runs[:, 2]
+        airflow[1:] = air
+        runs[0] = self.soc, self._heat, self._air
+        saved = (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain)
         #: (steps done, state) at the end of each thermal period in the stretch
         boundaries: list[tuple[int, tuple[Any, ...]]] = []
-        start = 0
+        #: the temperature and resistance published, as (value, steps) runs
+        held: list[tuple[float, float, int]] = []
+        start, phase, stride, advance = 0, self.phase, self.stride, self.pack.advance
         try:
             while start < n:
-                end = min(n, start + self.stride - self.phase)
-                seg = power[start:end]
-                lost = loss[start:end]
-                np.multiply(seg * seg, self._loss, out=lost)
-                # charge, heat and airspeed as three running sums in one call
-                sums = np.empty((end - start + 1, 3))
-                sums[0] = self.soc, self._heat, self._air
-                np.negative((seg + lost) * self._drain, out=sums[1:, 0])
-                sums[1:, 1] = lost
-                sums[1:, 2] = air[start:end]
-                np.cumsum(sums, axis=0, out=sums)
-                np.maximum(sums[1:, 0], 0.0, out=soc[start:end])
-                self.soc = float(soc[end - 1])
-                temp[start:end] = self.temp
-                resistance[start:end] = self.resistance
-                heat, airflow = float(sums[-1, 1]), float(sums[-1, 2])
-                self.phase += end - start
-                if self.phase == self.stride:
-                    self._advance(heat, airflow)
-                    heat = airflow = 0.0
-                    self.phase = 0
-                    # the step that ends a period publishes the new temperature
-                    temp[end - 1], resistance[end - 1] = self.temp, self.resistance
-                    boundaries.append((end, (self.nodes, self.temp, self.resistance,
-                                             self._loss, self._drain)))
-                self._heat, self._air = heat, airflow
-                start = end
+                end = min(n, start + stride - phase)
+                lost = heat[start + 1:end + 1]
+                np.multiply(squared[start:end], self._loss, out=lost)
+                drawn = charge[start + 1:end + 1]
+                np.add(power[start:end], lost, out=drawn)
+                np.multiply(drawn, -self._drain, out=drawn)    # soc - x == soc + (-x)
+                period = runs[start:end + 1]
+                _accumulate(period, axis=0, out=period)
+                phase += end - start
+                if phase < stride:
+                    held.append((self.temp, self.resistance, end - start))
+                    break
+                # the step that ends a period publishes the new temperature
+                temp, resistance = self.temp, self.resistance
+                soc = float(charge[end])
+                self.soc = soc if soc > 0.0 else 0.0
+                q, u = float(heat[end]) / stride, float(airflow[end]) / stride
+                self.nodes = advance(self.nodes, q, u, self.ambient)
+                self._hold(q, u)
+                held += [(temp, resistance, end - start - 1), (self.temp, self.resistance, 1)]
+                boundaries.append((end, (self.nodes, self.temp, self.resistance,
+                                         self._loss, self._drain)))
+                runs[end] = self.soc, 0.0, 0.0
+                phase, start = 0, end
         finally:
-            (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain,
-             self._heat, self._air, self.phase) = saved
+            (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain) = saved
+        soc_out = np.maximum(charge[1:], 0.0)
+        counts = [k for _, _, k in held]
+        temp_out = np.repeat([v for v, _, _ in held], counts)
+        resistance_out = np.repeat([r for _, r, _ in held], counts)
         _, his, s0, v0, dv, ds = _SEGMENT_TABLE
-        i = np.searchsorted(his, soc, side="left")
-        rest = (v0[i] + dv[i] * (soc - s0[i]) / ds[i]) * _CELLS
-        outputs = {"battery": soc, "battery_voltage": rest - power / rest * resistance,
-                   "battery_warning": np.where(soc < self.low, 1.0, 0.0),
-                   "pack_temp": temp}
-        heat0, air0, phase0 = self._heat, self._air, self.phase
+        i = np.searchsorted(his, soc_out, side="left")
+        rest = (v0[i] + dv[i] * (soc_out - s0[i]) / ds[i]) * _CELLS
+        outputs = {"battery": soc_out,
+                   "battery_voltage": rest - power / rest * resistance_out,
+                   "battery_warning": np.where(soc_out < self.low, 1.0, 0.0),
+                   "pack_temp": temp_out}
+        phase0 = self.phase
 
         def commit(m: int) -> None:
-            self.soc = float(soc[m - 1])
+            self.soc = float(soc_out[m - 1])
             self._seg = _segment(self.soc)
-            begin, heat, airflow, phase = 0, heat0, air0, phase0
+            begin, phase = 0, phase0
             for end, state in boundaries:
                 if end > m:
                     break
-                begin, heat, airflow, phase = end, 0.0, 0.0, 0
+                begin, phase = end, 0
                 self.nodes, self.temp, self.resistance, self._loss, self._drain = state
-            # the steps since the last period's end, accumulated as step does
-            if m > begin:
-                heat = float(_running(heat, loss[begin:m])[-1])
-                airflow = float(_running(airflow, air[begin:m])[-1])
-            self._heat, self._air, self.phase = heat, airflow, phase + m - begin
+            self._heat, self._air = float(heat[m]), float(airflow[m])
+            self.phase = phase + m - begin
 
         return Forecast(outputs, commit)
 
@@ -301,15 +309,7 @@ class CondensedBattery(BatteryMonitor):
 
 
 _CELLS = K.CELLS
-
-
-def _running(first: float, values: np.ndarray) -> np.ndarray:
-    """``first + values[0] + ... + values[k]`` for every k, added left to
-    right as a loop of ``+=`` adds them (so to the bit)."""
-    out = np.empty(len(values) + 1)
-    out[0] = first
-    out[1:] = values
-    return np.cumsum(out)[1:]
+_accumulate = np.add.accumulate
 
 
 #: the curve segments as columns (lo, hi, s0, v0, dv, ds), for ``forecast``
