@@ -112,13 +112,16 @@ def probe(c: Component, t: np.ndarray, inputs: Mapping[str, np.ndarray]) -> int:
     step, names, n = shadow.step, list(inputs), len(t)
     # the inputs are turned into Python numbers a block at a time, doubling:
     # most probes end within a few steps, some run to the end of the stretch
-    done, block = 0, 8
+    done, block, repeat = 0, 8, itertools.repeat
     while done < n:
         end = min(n, done + block)
         columns = [inputs[s][done:end].tolist() for s in names]
-        rows = zip(*columns, strict=True) if columns else itertools.repeat(())  # reads nothing
-        for i, (ti, row) in enumerate(zip(t[done:end].tolist(), rows, strict=False), done):
-            if step(ti, dict(zip(names, row, strict=True))) or state != before:
+        rows = zip(*columns, strict=True) if columns else repeat(())  # reads nothing
+        # a fresh bus per step, made by map at C speed (a fifth of a probed
+        # tick); each row has one value per name, the zip above is strict
+        buses = map(dict, map(zip, repeat(names), rows))
+        for i, (ti, bus) in enumerate(zip(t[done:end].tolist(), buses, strict=False), done):
+            if step(ti, bus) or state != before:
                 return i
         done, block = end, 2 * block
     return n
