@@ -578,9 +578,13 @@ class VerticalFlight(Flowing):
         counts = [first] * bool(first) + [self.stride] * steps
         outputs = self._held(n, 0.0)
         outputs["thrust"] = np.repeat(thrusts, counts)[:n]
-        wind, v = self.wind, self.v
-        speeds = [self._airspeed()] if first else []
-        speeds += [airspeed(s[1].real, s[1].imag, v, wind) for s in states]
+        # airspeed() of each step's velocity, on arrays: the same operations
+        # in the same order, so the same numbers
+        velocity = np.array([s[1] for s in states], dtype=complex)
+        ax, ay = velocity.real - self.wind[0], velocity.imag - self.wind[1]
+        speeds = np.sqrt(ax * ax + ay * ay + self.v * self.v)
+        if first:
+            speeds = np.concatenate(([self._airspeed()], speeds))
         outputs["airspeed"] = np.repeat(speeds, counts)[:n]
         phase = self.phase
 
@@ -596,10 +600,11 @@ class VerticalFlight(Flowing):
         """Unpowered: the fall stepped here, period by period, to the ground."""
         n = len(canopy)
         states = _falls(self._fall_state(), canopy.tolist(), self.wind)
-        z = np.array([s[2] for s in states])
-        v = np.array([s[5] for s in states])
-        wind = self.wind
-        air = np.array([airspeed(s[3], s[4], s[5], wind) for s in states])
+        path = np.array(states).reshape(-1, 6)   # (x, y, z, vx, vy, vz) after each period
+        z, v = path[:, 2], path[:, 5]
+        # airspeed() of each state, on arrays: the same operations in order
+        ax, ay = path[:, 3] - self.wind[0], path[:, 4] - self.wind[1]
+        air = np.sqrt(ax * ax + ay * ay + v * v)
         if len(states) < n:   # landed: the rest is still
             rest = n - len(states)
             z = np.concatenate([z, np.full(rest, z[-1])])
