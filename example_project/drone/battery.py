@@ -104,9 +104,14 @@ def resting_voltage(soc: float) -> float:
 class BatteryMonitor(Flowing):
     """Energy counting from thrust, a thermal network for the pack temperature.
 
-    The charge only moves by a small amount per step, so the segment of the
-    voltage curve it is on is kept from one step to the next and looked up
-    again only when the charge leaves it.
+    Within a thermal period the loss and drain rates are held, so the charge
+    drawn since the period began is ``drain (sum P + loss sum P^2)``: a step
+    adds its power and its square to two sums that do not depend on the
+    rates, and the charge is the period's start less that (which is what
+    lets ``forecast`` take every period's sums in one pass). The charge only
+    moves by a small amount per step, so the segment of the voltage curve
+    it is on is kept from one step to the next and looked up again only when
+    the charge leaves it.
     """
 
     name = "battery"
@@ -142,9 +147,14 @@ class BatteryMonitor(Flowing):
         hover = electrical_power(K.MASS * K.GRAVITY)
         self.nodes, q = self._steady(hover, float(config["wind_speed"]))
         self._hold(q, float(config["wind_speed"]))
-        self._heat = self._air = 0.0
-        self.phase = 0
+        self._begin()
         return self._publish(K.AVIONICS_POWER)
+
+    def _begin(self) -> None:
+        """A thermal period starts: its sums are empty, its charge is the current."""
+        self._start = self.soc
+        self._power = self._squared = self._air = 0.0
+        self.phase = 0
 
     def _steady(self, power: float, airspeed: float) -> tuple[np.ndarray, float]:
         """The pack's steady state at ``power``.
@@ -177,89 +187,82 @@ class BatteryMonitor(Flowing):
         self._loss = self.resistance / (rest * rest)          # I^2 R = loss * P^2
         self._drain = 1.0 / (self.rate * self._energy * capacity_factor(temp))
 
-    def _advance(self, heat: float, air: float) -> None:
-        q, u = heat / self.stride, air / self.stride
+    def _advance(self, squared: float, air: float) -> None:
+        """The period's end: the network stepped with its mean heat
+        (``loss sum P^2`` over it) and airspeed."""
+        q, u = squared * self._loss / self.stride, air / self.stride
         self.nodes = self.pack.advance(self.nodes, q, u, self.ambient)
         self._hold(q, u)
 
     def step(self, t: float, bus: Mapping[str, float]) -> Mapping[str, float]:
         power = electrical_power(bus["thrust"])
-        loss = power * power * self._loss
-        soc = self.soc - (power + loss) * self._drain
+        self._power += power
+        self._squared += power * power
+        soc = self._start - (self._power + self._squared * self._loss) * self._drain
         self.soc = soc if soc > 0.0 else 0.0
-        self._heat += loss
         self._air += bus["airspeed"]
         self.phase += 1
         if self.phase == self.stride:
-            self._advance(self._heat, self._air)
-            self._heat = self._air = 0.0
-            self.phase = 0
+            self._advance(self._squared, self._air)
+            self._begin()
         return self._publish(power)
 
     def forecast(self, t: Any, inputs: Mapping[str, Any]) -> Forecast:
         """The next steps at once: the same operations as ``step``, on arrays.
 
-        Within a thermal period the rates are held, so the charge, the heat
-        and the airspeed of the period are running sums (``cumsum`` adds left
-        to right, as the steps do); the periods are advanced one by one, a
-        network step each. The forecast is the stepped run to the last bit.
-
-        The three sums share one array, ``runs``: row k holds them after k
-        steps, so a commit reads its state there; a period's three are one
-        ``np.add.accumulate`` down the rows (``np.cumsum``'s own loop, without
-        its wrapper, which costs more than the sums of a period). A period's sums start in
-        the row where the last one ended, overwritten with where that
-        period left them (the charge, clipped at 0 as ``step`` clips it; no
-        heat and no airflow yet).
+        The sums of a period (power, squared power, airspeed) do not depend
+        on the rates, so all periods' running sums are one
+        ``np.add.accumulate`` along the rows of a table with a row per period
+        and a column per step (``cumsum`` adds left to right, as the steps
+        do; the empty places add zeros, which change nothing). The periods
+        are then advanced one by one, a network step each, with numbers
+        only, and the charge of every step comes from its period's start and
+        rates, on the same table. The forecast is the stepped run to the
+        last bit.
         """
         thrust = np.asarray(inputs["thrust"], dtype=float)
         air = np.asarray(inputs["airspeed"], dtype=float)
-        n = len(thrust)
+        n, stride, phase = len(thrust), self.stride, self.phase
         lift = np.where(thrust > 0.0, thrust, 0.0)
         power = lift * np.sqrt(lift) * _INDUCED / K.FIGURE_OF_MERIT + K.AVIONICS_POWER
-        squared = power * power
-        runs = np.empty((n + 1, 3))
-        charge, heat, airflow = runs[:, 0], runs[:, 1], runs[:, 2]
-        airflow[1:] = air
-        runs[0] = self.soc, self._heat, self._air
+        # step i at place phase + i of the table read row by row: the current
+        # period is row 0, and what it summed before this stretch sits in the
+        # place before its first step (zeros before that)
+        periods = max(1, -(-(phase + n) // stride))
+        table = np.zeros((periods, stride, 3))
+        flat = table.reshape(-1, 3)
+        if phase:
+            flat[phase - 1] = self._power, self._squared, self._air
+        steps = flat[phase:phase + n]
+        steps[:, 0] = power
+        np.multiply(power, power, out=steps[:, 1])
+        steps[:, 2] = air
+        _accumulate(table, axis=1, out=table)
         saved = (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain)
-        #: (steps done, state) at the end of each thermal period in the stretch
-        boundaries: list[tuple[int, tuple[Any, ...]]] = []
-        #: the temperature and resistance published, as (value, steps) runs
-        held: list[tuple[float, float, int]] = []
-        start, phase, stride, advance = 0, self.phase, self.stride, self.pack.advance
+        #: each period's (start, loss, drain), then its end's (nodes, temp, resistance)
+        rates = [(self._start, self._loss, self._drain)]
+        ends = [(self.nodes, self.temp, self.resistance)]
+        complete = (phase + n) // stride
         try:
-            while start < n:
-                end = min(n, start + stride - phase)
-                lost = heat[start + 1:end + 1]
-                np.multiply(squared[start:end], self._loss, out=lost)
-                drawn = charge[start + 1:end + 1]
-                np.add(power[start:end], lost, out=drawn)
-                np.multiply(drawn, -self._drain, out=drawn)    # soc - x == soc + (-x)
-                period = runs[start:end + 1]
-                _accumulate(period, axis=0, out=period)
-                phase += end - start
-                if phase < stride:
-                    held.append((self.temp, self.resistance, end - start))
-                    break
-                # the step that ends a period publishes the new temperature
-                temp, resistance = self.temp, self.resistance
-                soc = float(charge[end])
+            for drawn, squared, airflow in table[:complete, -1].tolist():
+                start, loss, drain = rates[-1]
+                soc = start - (drawn + squared * loss) * drain
                 self.soc = soc if soc > 0.0 else 0.0
-                q, u = float(heat[end]) / stride, float(airflow[end]) / stride
-                self.nodes = advance(self.nodes, q, u, self.ambient)
-                self._hold(q, u)
-                held += [(temp, resistance, end - start - 1), (self.temp, self.resistance, 1)]
-                boundaries.append((end, (self.nodes, self.temp, self.resistance,
-                                         self._loss, self._drain)))
-                runs[end] = self.soc, 0.0, 0.0
-                phase, start = 0, end
+                self._advance(squared, airflow)
+                rates.append((self.soc, self._loss, self._drain))
+                ends.append((self.nodes, self.temp, self.resistance))
         finally:
             (self.soc, self.nodes, self.temp, self.resistance, self._loss, self._drain) = saved
-        soc_out = np.maximum(charge[1:], 0.0)
-        counts = [k for _, _, k in held]
-        temp_out = np.repeat([v for v, _, _ in held], counts)
-        resistance_out = np.repeat([r for _, r, _ in held], counts)
+        start, loss, drain = (np.array(c)[:periods, None] for c in zip(*rates, strict=True))
+        charge = start - (table[:, :, 0] + table[:, :, 1] * loss) * drain
+        soc_out = np.maximum(charge.reshape(-1)[phase:phase + n], 0.0)
+        # a period's steps publish its temperature, the one that ends it the next
+        temps = np.empty((2, periods, stride))
+        temps[0] = np.array([e[1] for e in ends])[:periods, None]
+        temps[1] = np.array([e[2] for e in ends])[:periods, None]
+        temps[0, :complete, -1] = [e[1] for e in ends[1:]]
+        temps[1, :complete, -1] = [e[2] for e in ends[1:]]
+        temp_out, resistance_out = temps.reshape(2, -1)[:, phase:phase + n]
         _, his, s0, v0, dv, ds = _SEGMENT_TABLE
         i = np.searchsorted(his, soc_out, side="left")
         rest = (v0[i] + dv[i] * (soc_out - s0[i]) / ds[i]) * _CELLS
@@ -267,19 +270,18 @@ class BatteryMonitor(Flowing):
                    "battery_voltage": rest - power / rest * resistance_out,
                    "battery_warning": np.where(soc_out < self.low, 1.0, 0.0),
                    "pack_temp": temp_out}
-        phase0 = self.phase
 
         def commit(m: int) -> None:
+            k, place = divmod(phase + m, stride)     # m steps end in period k
             self.soc = float(soc_out[m - 1])
             self._seg = _segment(self.soc)
-            begin, phase = 0, phase0
-            for end, state in boundaries:
-                if end > m:
-                    break
-                begin, phase = end, 0
-                self.nodes, self.temp, self.resistance, self._loss, self._drain = state
-            self._heat, self._air = float(heat[m]), float(airflow[m])
-            self.phase = phase + m - begin
+            self.nodes, self.temp, self.resistance = ends[k]
+            self._start, self._loss, self._drain = rates[k]
+            if place:
+                self._power, self._squared, self._air = flat[phase + m - 1].tolist()
+            else:
+                self._power = self._squared = self._air = 0.0
+            self.phase = place
 
         return Forecast(outputs, commit)
 
