@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .errors import CpsError
-from .population import METHODS
+from .extras import SEARCHES
 
 SIGNATURE = ("stl(property, *, system, max_examples=None, conformance=None, "
              "full_timeout=None, escalate=True, escalate_budget=None, margin=None, "
@@ -56,7 +56,7 @@ _KEYWORDS = {
     "escalate": "True or False",
     "escalate_budget": "a non-negative integer (near misses escalated to the full model)",
     "margin": "a non-negative number (the transference margin)",
-    "search": "one of " + ", ".join(repr(m) for m in METHODS),
+    "search": "one of " + ", ".join(repr(m) for m in SEARCHES),
     "name": "a short name for reports",
     "shrink": "True or False (False: stop at the first violation, unshrunk)",
     "horizon": "'extend' or 'truncate' (a property horizon past the mission: extend the "
@@ -149,7 +149,7 @@ def _bool(kwargs: dict, key: str) -> bool:
 
 def _search(kwargs: dict) -> str | None:
     v = kwargs.get("search")
-    if v is not None and v not in METHODS:
+    if v is not None and v not in SEARCHES:
         raise MarkerError(f"stl marker: search must be {_KEYWORDS['search']}, got {v!r}")
     return v
 

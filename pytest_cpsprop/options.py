@@ -19,13 +19,7 @@ from typing import Any
 
 import pytest
 
-from .population import INSTALL_HINT as CMAES_HINT
-from .population import cmaes_installed
-from .stl import rtamt_problem
-from .stl.rtamt_bridge import INSTALL_HINT
-
-BACKENDS = ("auto", "numpy", "rtamt")
-SEARCHES = ("auto", "hypothesis", "cmaes", "random")
+from .extras import BACKENDS, CMAES_HINT, RTAMT_HINT, SEARCHES, cmaes_installed, rtamt_problem
 
 #: the --cps-store value that turns the store off
 NO_STORE = "none"
@@ -335,7 +329,7 @@ def _choice(opt: Option, raw: Any, source: str) -> str:
 
 
 def _search(opt: Option, raw: Any, source: str) -> str:
-    """A search choice; ``cmaes`` only where the package can be imported."""
+    """A search choice; ``cmaes`` only where the package is installed."""
     value = _choice(opt, raw, source)
     if value == "cmaes" and not cmaes_installed():
         raise pytest.UsageError(f"{source}: {CMAES_HINT}")
@@ -349,7 +343,7 @@ def _backend(opt: Option, raw: Any, source: str) -> str:
         problem = rtamt_problem()
         if problem is not None:
             raise pytest.UsageError(f"{source}: the rtamt backend cannot be used: {problem}; "
-                                    f"{INSTALL_HINT}")
+                                    f"{RTAMT_HINT}")
     return value
 
 

@@ -1,26 +1,33 @@
 """pytest hooks of pytest-cpsprop (and only hooks, plus the two fixtures).
 
-Loading this module imports pytest and the standard library, and the plugin's
-light modules; numpy, Hypothesis, rtamt and any simulator are imported only
-when a test marked ``stl`` is collected or run. Results travel as plain data
-on the teardown report, so under xdist the controller alone writes the store,
+pytest loads this module in every session, most of which have no stl test,
+so loading it imports pytest, the standard library and the plugin's light
+modules alone (``layers.PLUGIN_MODULES``: the options, the marker, the run
+state). The pipeline comes with ``session`` (and the messages with
+``report``), which the hooks below import where they first have an stl test
+or its result in hand (``layers.DEFERRED_BY_PLUGIN``); numpy, Hypothesis,
+rtamt and any simulator come later still. Results travel as plain data on
+the teardown report, so under xdist the controller alone writes the store,
 the JSON report and the summary.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import pytest
 
-from . import options, report, session
-from . import session as glue  # pytest_sessionfinish's own argument is named session
+from . import options, state
 from .errors import CpsError
 from .failures import CheckError, PropertyViolation
 from .marker import SIGNATURE, StlSpec
-from .pipeline import Checked
 
-STATE = pytest.StashKey[session.RunState]()
+if TYPE_CHECKING:  # pragma: no cover
+    from .pipeline import Checked
+
+STATE = pytest.StashKey[state.RunState]()
 SPEC = pytest.StashKey[StlSpec]()
-CHECKED = pytest.StashKey[Checked]()
+CHECKED: pytest.StashKey[Checked] = pytest.StashKey()   # Checked: only a type here
 REPORT_KEY = "cpsprop"
 
 
@@ -32,18 +39,20 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def pytest_configure(config: pytest.Config) -> None:
     """Register the marker and resolve the settings (bad values: UsageError)."""
     config.addinivalue_line("markers", SIGNATURE)
-    state = session.RunState(settings=options.resolve(config),
-                             is_worker=hasattr(config, "workerinput"),
-                             parses=session.parse_cache(config))
-    config.stash[STATE] = state
-    session.connect(state)
-    if not state.is_worker:
-        config.pluginmanager.register(_Recorder(state), "cpsprop-recorder")
+    run = state.RunState(settings=options.resolve(config),
+                         is_worker=hasattr(config, "workerinput"),
+                         cache_dir=state.cache_dir(config))
+    config.stash[STATE] = run
+    if run.settings.cluster is not None:   # reached now, not in the first test
+        from . import session as glue
+        glue.connect(run)
+    if not run.is_worker:
+        config.pluginmanager.register(_Recorder(run), "cpsprop-recorder")
 
 
 def pytest_report_header(config: pytest.Config) -> str:
     """Plugin version, seed, budget profile and STL backend."""
-    return session.header(config.stash[STATE])
+    return state.header(config.stash[STATE])
 
 
 class InvalidStlTest(pytest.Collector):
@@ -66,9 +75,10 @@ def pytest_pycollect_makeitem(collector, name, obj):
     items = result if isinstance(result, list) else [result]
     checked = []
     for item in items:
-        if isinstance(item, pytest.Function):
+        if isinstance(item, pytest.Function) and item.get_closest_marker("stl") is not None:
+            from . import session as glue  # the first stl test loads the pipeline
             try:
-                spec = session.spec_for(item)
+                spec = glue.spec_for(item)
             except CpsError as exc:
                 item = InvalidStlTest.from_parent(
                     collector, name=item.name, message=f"{item.nodeid}: {exc}")
@@ -89,12 +99,13 @@ def _cpsprop_check(request: pytest.FixtureRequest):
     spec = request.node.stash.get(SPEC, None)
     if spec is None:
         return None
-    state = request.config.stash[STATE]
-    checked = session.run_check_for(request, spec, state)
+    from . import report
+    from . import session as glue
+    checked = glue.run_check_for(request, spec, request.config.stash[STATE])
     request.node.stash[CHECKED] = checked
     if checked.error is not None:
         raise CheckError(report.error_message(checked.result, checked.error))
-    session.warn_problems(checked)
+    glue.warn_problems(checked)
     return checked.result
 
 
@@ -112,8 +123,10 @@ def pytest_runtest_call(item: pytest.Item):
     """Fail a violated stl test before its body runs; otherwise run the body."""
     checked = item.stash.get(CHECKED, None)
     if checked is not None:
+        from . import report
+        from . import session as glue
         item.user_properties.extend(report.junit_properties(checked.result))
-        failure = session.failure_for(checked.result)
+        failure = glue.failure_for(checked.result)
         if failure is not None:
             raise failure
     return (yield)
@@ -140,27 +153,39 @@ def pytest_runtest_makereport(item: pytest.Item, call):
 class _Recorder:
     """Controller-side collection of results (registered by pytest_configure)."""
 
-    def __init__(self, state: session.RunState) -> None:
-        self.state = state
+    def __init__(self, run: state.RunState) -> None:
+        self.state = run
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
-        """Keep the result of each stl test and write its store entries."""
-        session.record(self.state, report, report.__dict__.get(REPORT_KEY))
+        """Keep the outcome of each test; the result of each stl test, and
+        write its store entries."""
+        state.record_outcome(self.state, report)
+        data = report.__dict__.get(REPORT_KEY)   # on an stl test's teardown report
+        if data:
+            from . import session as glue
+            glue.record_result(self.state, data)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
     """The ``cpsprop`` section: one row per stl test, and every counterexample."""
-    session.terminal_summary(terminalreporter, config.stash[STATE])
+    run = config.stash[STATE]
+    if run.results or run.notes:   # else there is nothing to show
+        from . import session as glue
+        glue.terminal_summary(terminalreporter, run)
 
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    """Write the JSON report, once, on the controller."""
-    config = session.config
-    if STATE in config.stash:
-        glue.finish(config.stash[STATE], session)
+    """Stop the full-model workers; write the JSON report, once, on the controller."""
+    run = session.config.stash.get(STATE, None)
+    if run is None:
+        return
+    run.close()
+    if run.writes_report:
+        from . import report
+        report.write_session_report(run, session)
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     """After the summary: the error of a JSON report that could not be written."""
     if STATE in config.stash:
-        glue.report_failure(config.stash[STATE])
+        state.report_failure(config.stash[STATE])

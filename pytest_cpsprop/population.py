@@ -52,6 +52,7 @@ from typing import Any
 
 from .descent import numeric
 from .errors import CpsError
+from .extras import CMAES_HINT, SEARCHES, cmaes_installed
 from .space import Int, Signal
 
 Observe = Callable[[Mapping[str, Any]], Any]   # config -> Judgement (counts the budget)
@@ -62,8 +63,6 @@ Prefetch = Callable[[Sequence[Mapping[str, Any]]], None]
 #: uniform draws handed to ``prefetch`` at once: a batch large enough to keep
 #: a few workers busy, small enough that little is run past a violation
 CHUNK = 16
-
-METHODS = ("auto", "hypothesis", "cmaes", "random")
 
 #: ``auto`` uses CMA-ES from this many free numeric dimensions on. Below it a
 #: finite-difference gradient costs at most 12 runs, and robustness descent
@@ -87,10 +86,6 @@ SIGMA = 0.3
 #: robustness stands in for infinity this way in CMA-ES's rankings
 _HUGE = 1e300
 
-INSTALL_HINT = ("search='cmaes' needs the package cmaes: pip install "
-                "'pytest-cpsprop[cmaes]'")
-
-
 class MissingExtra(CpsError):
     """An optional package a chosen search needs is not installed."""
 
@@ -104,11 +99,11 @@ def resolve(method: str, space: Any, free: Sequence[str]) -> tuple[str, str | No
     package it stays with Hypothesis and says so. An explicit ``cmaes``
     without the package is an error naming the extra.
     """
-    if method not in METHODS:
-        raise CpsError(f"unknown search {method!r}; expected one of {', '.join(METHODS)}")
+    if method not in SEARCHES:
+        raise CpsError(f"unknown search {method!r}; expected one of {', '.join(SEARCHES)}")
     if method == "cmaes":
         if not cmaes_installed():
-            raise MissingExtra(INSTALL_HINT)
+            raise MissingExtra(CMAES_HINT)
         return method, None
     if method != "auto":
         return method, None
@@ -120,14 +115,6 @@ def resolve(method: str, space: Any, free: Sequence[str]) -> tuple[str, str | No
                               f"the package cmaes is not installed (pip install "
                               f"'pytest-cpsprop[cmaes]'): searched with Hypothesis")
     return "cmaes", None
-
-
-def cmaes_installed() -> bool:
-    try:
-        import cmaes  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 @dataclass(frozen=True)

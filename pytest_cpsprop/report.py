@@ -14,12 +14,18 @@ import os
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import pytest
+
+from . import __version__
 from . import results as R
 from .failures import CheckError
 from .outcomes import HEADLINES, Kind
 from .results import plain
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .state import RunState
 
 SCHEMA_VERSION = 1
 
@@ -276,3 +282,28 @@ def junit_properties(res: R.CpsResult) -> list[tuple[str, Any]]:
         props.append(("cps_slice", res.slice.line))
     # plain strings: user properties travel on reports (xdist's serializer)
     return [(name, plain(value)) for name, value in props]
+
+
+def write_session_report(state: RunState, session: pytest.Session) -> None:
+    """Write the JSON report of a session (``state.writes_report``: once, on
+    the controller; an empty one when no stl test ran, without the pipeline).
+
+    A report that cannot be written (the start-up checks passed, then the
+    disk filled or the directory went) must not hide what the run found: the
+    error is kept for ``state.report_failure``, after the failures and the
+    summary, and the exit status is made non-zero if it was not.
+    """
+    path = state.settings.report
+    if path is None:
+        return
+    doc = json_document(state.results, settings=state.settings, version=__version__,
+                         outcomes=state.outcomes)
+    try:
+        write_json(path, doc)
+    except OSError as exc:
+        state.report_error = (f"cpsprop: could not write the JSON report "
+                              f"{path} (--cps-report): "
+                              f"{type(exc).__name__}: {exc}; the results above are "
+                              f"complete, the report file is not written")
+        if session.exitstatus == pytest.ExitCode.OK:
+            session.exitstatus = pytest.ExitCode.INTERNAL_ERROR

@@ -1,34 +1,36 @@
-"""Per-run state and the glue between pytest's hooks and the pipeline.
+"""The glue between pytest's hooks and the pipeline.
 
-``plugin.py`` holds hooks only; each hook calls one function here. State lives
-in ``config.stash`` (see :class:`RunState`), never in module globals, so
-several pytest runs in one process (pytester) and xdist workers stay apart.
-Heavy modules (numpy, Hypothesis, rtamt, the simulators) are imported inside
-these functions, only once a marked test is collected or run.
+``plugin.py`` holds hooks only; a hook that has an stl test (or its result)
+in hand calls one function here. This module imports the pipeline, so
+``plugin.py`` imports it inside those hooks, the first time one of them runs
+(``layers.DEFERRED_BY_PLUGIN``): a session without stl tests never loads it.
+The state of the run is a :class:`~pytest_cpsprop.state.RunState` in
+``config.stash``. Heavy packages (numpy, Hypothesis, rtamt, the simulators)
+are imported further down, inside the functions that use them.
 """
 
 from __future__ import annotations
 
+import functools
+import pkgutil
 import sys
 import warnings
-from dataclasses import dataclass, field
 from importlib import import_module
 from typing import Any
 
 import pytest
 
-# fidelity is imported for its module only: see _load_heavy_modules
-from . import __version__, fidelity, report  # noqa: F401
+from . import report
 from .api import Checked, CheckRequest, run_check
 from .errors import CpsError
 from .executor import ClusterUnreachable, Executor, make_executor
 from .failures import FAILURES, CheckError, PropertyViolation
-from .layers import HEAVY_MODULES
 from .marker import StlSpec, parse_marker
 from .options import Settings
 from .outcomes import FullVerdict
 from .parsecache import ParseCache
 from .results import CpsResult
+from .state import RunState
 from .stl import as_property
 from .store import Store
 from .system import System
@@ -40,46 +42,14 @@ class CpspropWarning(pytest.PytestWarning):
     """Something the plugin noticed that does not stop the run (a corrupt store file)."""
 
 
-@dataclass
-class RunState:
-    settings: Settings
-    is_worker: bool
-    results: list[CpsResult] = field(default_factory=list)   # controller side
-    outcomes: dict[str, str] = field(default_factory=dict)
-    notes: set[str] = field(default_factory=set)
-    store_paths: dict[str, str] = field(default_factory=dict)
-    #: where full-model runs go (None: in-process, --cps-full-inprocess)
-    executor: Executor | None = None
-    #: parses of store files kept in pytest's cache directory across sessions
-    #: (None without one: ``-p no:cacheprovider``)
-    parses: ParseCache | None = None
-    #: the store, one for the session, so each file is parsed once (None under
-    #: --cps-store=none)
-    store: Store | None = field(init=False)
-    #: why the JSON report could not be written at the end, if it could not
-    report_error: str | None = None
-
-    def __post_init__(self) -> None:
-        s = self.settings
-        self.store = None if s.store is None else Store(s.store, s.lock_timeout,
-                                                        self.parses)
-
-
-def parse_cache(config: pytest.Config) -> ParseCache | None:
-    """Kept parses of the store's files, in pytest's cache directory if the
-    session has one (the directory is made when a store file is first read)."""
-    cache = getattr(config, "cache", None)
-    if cache is None:
-        return None
-    return ParseCache(lambda: cache.mkdir("cpsprop-store"))
-
-
-def header(state: RunState) -> str:
+def store_of(state: RunState) -> Store | None:
+    """The session's store, made when a result first needs it (None under
+    --cps-store=none)."""
     s = state.settings
-    store = "" if s.store is not None else \
-        ", store none (no replay, nothing stored: --cps-store=none)"
-    return (f"cpsprop: pytest-cpsprop {__version__}, seed {s.seed}, profile {s.profile}, "
-            f"stl backend {s.stl_backend}{store}")
+    if state.store is None and s.store is not None:
+        parses = ParseCache(state.cache_dir) if state.cache_dir is not None else None
+        state.store = Store(s.store, s.lock_timeout, parses)
+    return state.store
 
 
 def spec_for(item: pytest.Item) -> StlSpec | None:
@@ -144,13 +114,13 @@ def run_check_for(request: pytest.FixtureRequest, spec: StlSpec, state: RunState
     """
     item = request.node
     settings = state.settings
-    _load_heavy_modules()
+    _load_every_module()
     progress = _progress(request.config, item.nodeid)
     try:
         try:
             system = get_system(request, spec)
             checked = run_check(request_for(item.nodeid, spec, system, settings),
-                                state.store, progress, _executor(state, progress))
+                                store_of(state), progress, _executor(state, progress))
         finally:
             if state.executor is not None:
                 state.executor.progress = None
@@ -199,20 +169,30 @@ def _executor(state: RunState, progress: _Progress | None) -> Executor | None:
     return state.executor
 
 
-def _load_heavy_modules() -> None:
-    """Load the package's heavy modules (``layers.HEAVY_MODULES``) before a search.
+@functools.cache
+def _own_modules() -> tuple[str, ...]:
+    """Every module of this package, by dotted name (read from its directory once)."""
+    package = sys.modules[__package__]
+    return tuple(sorted(m.name for m in pkgutil.walk_packages(package.__path__,
+                                                              f"{__package__}.")))
+
+
+def _load_every_module() -> None:
+    """Load every module of the package before a search.
 
     Hypothesis draws a share of its numbers from literals of the "local"
     modules loaded at that moment (an editable install of this plugin counts
     as local). The search switches that pool off (``search.no_local_constants``);
     this is the second line, for a Hypothesis that keeps it elsewhere: the
-    light modules are all loaded with the plugin, and loading the heavy ones
-    here too means that which modules happen to be loaded does not depend on
-    which tests ran before in this process, so a seed's search is the same in
-    a serial run and on any xdist worker.
+    plugin loads its light modules, the first stl test the pipeline, and
+    loading the rest here too (the heavy ones, ``layers.HEAVY_MODULES``, and
+    the helpers the pipeline does not import) means that which modules
+    happen to be loaded does not depend on which tests ran before in this
+    process, so a seed's search is the same in a serial run and on any xdist
+    worker.
     """
-    for name in sorted(HEAVY_MODULES):
-        import_module(f"{__package__}.{name}")
+    for name in _own_modules():
+        import_module(name)
 
 
 def warn_problems(checked: Any) -> None:
@@ -272,22 +252,15 @@ def _progress(config: pytest.Config, nodeid: str) -> _Progress | None:
         return None
     return _Progress(tr, config.pluginmanager.get_plugin("capturemanager"), nodeid)
 
-def record(state: RunState, rep: pytest.TestReport, data: dict[str, Any] | None) -> None:
-    """Remember outcomes; on the teardown report, keep the result and store entries."""
-    if rep.when == "call" or (rep.when == "setup" and rep.outcome != "passed"):
-        outcome: str = "xfailed" if hasattr(rep, "wasxfail") and rep.skipped else \
-            rep.outcome
-        if rep.when == "setup" and rep.failed:
-            outcome = "error"
-        state.outcomes[rep.nodeid] = outcome
-    if rep.when != "teardown" or not data:
-        return
+def record_result(state: RunState, data: dict[str, Any]) -> None:
+    """Keep the result an stl test's teardown report carries, and write its
+    store entries (on the controller: an xdist worker's arrive here too)."""
     result = CpsResult.from_dict(data["result"])
     state.results.append(result)
     state.notes.update(data.get("notes") or [])   # an xdist worker's, for the summary
     entries = data.get("entries") or []
     margins = data.get("margins") or {}
-    store = state.store
+    store = store_of(state)
     if store is not None and (entries or margins):
         try:
             path, problems = store.record(result.nodeid, entries, margins)
@@ -330,37 +303,3 @@ def terminal_summary(tr: Any, state: RunState) -> None:
         tr.write_line(f"store: {path}")
     for note in sorted(state.notes):
         tr.write_line(f"note: {note}")
-
-
-def finish(state: RunState, session: pytest.Session) -> None:
-    """Stop the full-model workers; write the JSON report, once, on the controller.
-
-    A report that cannot be written (the start-up checks passed, then the
-    disk filled or the directory went) must not hide what the run found: the
-    error is kept for :func:`report_failure`, after the failures and the
-    summary, and the exit status is made non-zero if it was not.
-    """
-    if state.executor is not None:
-        state.executor.close()
-        state.executor = None
-    if state.is_worker or state.settings.report is None:
-        return
-    doc = report.json_document(state.results, settings=state.settings, version=__version__,
-                               outcomes=state.outcomes)
-    try:
-        report.write_json(state.settings.report, doc)
-    except OSError as exc:
-        state.report_error = (f"cpsprop: could not write the JSON report "
-                              f"{state.settings.report} (--cps-report): "
-                              f"{type(exc).__name__}: {exc}; the results above are "
-                              f"complete, the report file is not written")
-        if session.exitstatus == pytest.ExitCode.OK:
-            session.exitstatus = pytest.ExitCode.INTERNAL_ERROR
-
-
-def report_failure(state: RunState) -> None:
-    """Say, last of all, that the JSON report could not be written."""
-    if state.report_error is None:
-        return
-    sys.stdout.flush()   # the failures and the summary come first
-    print(f"ERROR: {state.report_error}", file=sys.stderr, flush=True)

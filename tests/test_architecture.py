@@ -1,5 +1,7 @@
-"""The package's layering: no import cycles, and deferred imports only at the
-heavy third-party boundary listed in ``pytest_cpsprop/layers.py``."""
+"""The package's layering: no import cycles, deferred imports only at the
+heavy third-party boundary and at the plugin's way into the pipeline, both
+listed in ``pytest_cpsprop/layers.py``, and a plugin that loads no more than
+its light modules until an stl test appears."""
 
 from __future__ import annotations
 
@@ -9,7 +11,12 @@ import sys
 from pathlib import Path
 
 import pytest_cpsprop
-from pytest_cpsprop.layers import HEAVY_MODULES, HEAVY_PACKAGES
+from pytest_cpsprop.layers import (
+    DEFERRED_BY_PLUGIN,
+    HEAVY_MODULES,
+    HEAVY_PACKAGES,
+    PLUGIN_MODULES,
+)
 
 ROOT = Path(pytest_cpsprop.__file__).parent
 PACKAGE = "pytest_cpsprop"
@@ -122,6 +129,7 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_deferred_imports_only_cross_the_heavy_boundary():
+    """...or, in plugin.py alone, the way into the pipeline."""
     wrong = []
     for name, path in modules().items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -130,6 +138,8 @@ def test_deferred_imports_only_cross_the_heavy_boundary():
                 root = target.split(".")[0]
                 own = target.removeprefix(PACKAGE + ".")
                 if root == PACKAGE and own in HEAVY_MODULES:
+                    continue
+                if name == f"{PACKAGE}.plugin" and own in DEFERRED_BY_PLUGIN:
                     continue
                 if root in HEAVY_PACKAGES:
                     continue
@@ -150,19 +160,90 @@ def test_heavy_modules_are_the_ones_that_import_a_heavy_package_at_load():
     assert heavy == set(HEAVY_MODULES)
 
 
-def test_loading_the_plugin_loads_every_light_module():
-    """Hypothesis draws some numbers from literals of the modules loaded when
-    it runs: the plugin loads every light module, the session the heavy ones
-    before a search, so a seed searches alike serially and on xdist."""
-    probe = ("import sys, pytest_cpsprop.plugin, pytest_cpsprop.session as s\n"
-             "before = {m for m in sys.modules if m.startswith('pytest_cpsprop')}\n"
-             "s._load_heavy_modules()\n"
-             "after = {m for m in sys.modules if m.startswith('pytest_cpsprop')}\n"
-             "print(sorted(before)); print(sorted(after - before))")
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+def _probe(code: str) -> list[list[str]]:
+    """Run ``code`` in a fresh interpreter; each line it prints is a list of names."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
-    before, added = eval(out[0]), eval(out[1])   # our own probe's output
-    everything = set(modules())
+    return [eval(line) for line in out]   # our own probe's output
+
+
+def test_the_plugins_lists_name_modules_of_the_package():
+    everything = {m.removeprefix(PACKAGE + ".") for m in modules()}
+    assert PLUGIN_MODULES <= everything and DEFERRED_BY_PLUGIN <= everything
+    assert not PLUGIN_MODULES & (DEFERRED_BY_PLUGIN | HEAVY_MODULES)
+    assert {"numpy", "hypothesis", "yaml"} <= HEAVY_PACKAGES
+
+
+def test_loading_the_plugin_loads_only_its_light_modules():
+    """What pytest pays in every session: the plugin's own light modules and
+    nothing else, no third-party package, no pipeline (``layers.PLUGIN_MODULES``)."""
+    pytest_alone, added = _probe(
+        "import sys, pytest\n"
+        "before = set(sys.modules); print(sorted(before))\n"
+        "import pytest_cpsprop.plugin\n"
+        "print(sorted(set(sys.modules) - before))")
+    own = {m for m in added if m.split(".")[0] == PACKAGE}
+    assert own == {PACKAGE} | {f"{PACKAGE}.{m}" for m in PLUGIN_MODULES}
+    # beyond what pytest itself loads, at most a standard-library module
+    others = {m for m in added if m not in own}
+    assert {m for m in others if m.split(".")[0] not in sys.stdlib_module_names} == set()
+    loaded = {m.split(".")[0] for m in [*pytest_alone, *added]}
+    assert not loaded & HEAVY_PACKAGES
+    assert not loaded & {"numpy", "hypothesis", "yaml"}
+
+
+def test_a_session_without_stl_tests_never_loads_the_pipeline(pytester):
+    """Every hook of a session (options, header, collection, the summary, the
+    end) runs on the light modules while no test is marked stl; a JSON report
+    asked for adds its writer, not the pipeline; one marked test, collected,
+    brings the pipeline in."""
+    pytester.makeconftest("""
+        import sys
+        import pytest
+
+        @pytest.hookimpl(trylast=True)
+        def pytest_unconfigure(config):
+            own = sorted(m for m in sys.modules if m.split(".")[0] == "pytest_cpsprop")
+            (config.rootpath / "loaded.txt").write_text(repr(own))
+    """)
+    pytester.makepyfile(test_plain="""
+        import pytest
+
+        @pytest.mark.parametrize("n", range(3))
+        def test_ordinary(n):
+            assert n < 3
+    """)
+
+    def loaded(*args: str) -> set[str]:
+        assert pytester.runpytest_subprocess("-p", "no:randomly", *args).ret == 0
+        return {m.removeprefix(PACKAGE + ".")
+                for m in eval((pytester.path / "loaded.txt").read_text())}
+
+    assert loaded() == {PACKAGE} | PLUGIN_MODULES
+    assert loaded("--cps-report=r.json") == {PACKAGE, "report", "results"} | PLUGIN_MODULES
+    assert (pytester.path / "r.json").exists()
+    pytester.makepyfile(test_marked="""
+        import pytest
+
+        @pytest.mark.stl("always(level < 10.0)", system="tank")
+        @pytest.mark.skip(reason="collected, never run")
+        def test_marked():
+            pass
+    """)
+    with_marked = loaded()
+    assert {"session", "pipeline", "api", "stl", "store"} <= with_marked
+
+
+def test_the_first_search_loads_every_module():
+    """Hypothesis draws some numbers from literals of the modules loaded when
+    it runs: before a search the session loads every module of the package,
+    whichever tests ran before, so a seed searches alike serially and on
+    xdist."""
+    before, after = _probe(
+        "import sys, pytest_cpsprop.plugin, pytest_cpsprop.session as s\n"
+        "print(sorted(m for m in sys.modules if m.startswith('pytest_cpsprop')))\n"
+        "s._load_every_module()\n"
+        "print(sorted(m for m in sys.modules if m.startswith('pytest_cpsprop')))")
     heavy = {f"{PACKAGE}.{m}" for m in HEAVY_MODULES}
-    assert set(before) == everything - heavy
-    assert set(added) == heavy
+    assert not heavy & set(before)
+    assert set(after) == set(modules())

@@ -168,16 +168,13 @@ def test_record_rewrites_a_file_only_when_it_changes(tmp_path, changed):
 def test_notes_of_a_check_reach_the_controller_on_the_teardown_report(tmp_path):
     """Under xdist the worker's notes (a side file merged, say) travel on the
     teardown report, as the result does, to the controller's summary."""
-    from types import SimpleNamespace
-
     from pytest_cpsprop.options import Settings
     from pytest_cpsprop.results import CpsResult
-    from pytest_cpsprop.session import RunState, record
+    from pytest_cpsprop.session import RunState, record_result
 
     state = RunState(settings=Settings(store=tmp_path), is_worker=False)
     result = CpsResult(nodeid=NODEID, formula=PROP, seed=0, profile="pr")
-    rep = SimpleNamespace(when="teardown", nodeid=NODEID, outcome="passed")
-    record(state, rep, {"result": result.to_dict(), "entries": [], "margins": {},
-                        "notes": ["store: merged 1 entry of side file x into y"]})
+    record_result(state, {"result": result.to_dict(), "entries": [], "margins": {},
+                          "notes": ["store: merged 1 entry of side file x into y"]})
     assert state.notes == {"store: merged 1 entry of side file x into y"}
     assert [r.nodeid for r in state.results] == [NODEID]

@@ -7,7 +7,10 @@ differential tests compare with, and the backend ``--cps-stl-backend=rtamt``.
 It is an optional dependency (the extra ``rtamt``): its antlr4 4.7 runtime
 does not import on Python 3.13+.  Everything that talks to rtamt is here, so
 the rest of the package never imports it, and asking for it where it cannot
-be imported is one clear error (``rtamt_problem``, ``require_rtamt``).
+be imported is one clear error (``rtamt_problem``, ``require_rtamt``).  The
+check whether it imports at all is ``extras.rtamt_problem``, next to the
+other optional packages, which the options ask at start-up without loading
+this package.
 
 What rtamt is handed: not the user's text but ``rtamt_text(root)``, our
 tree printed with every compound in parentheses and ``iff``/``xor`` spelled
@@ -30,7 +33,6 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
 import threading
 import warnings
 from collections.abc import Sequence
@@ -38,6 +40,7 @@ from fractions import Fraction
 from typing import Any
 
 from pytest_cpsprop.errors import PropertyError
+from pytest_cpsprop.extras import RTAMT_HINT, rtamt_problem
 
 from .ast import (
     Arith,
@@ -55,11 +58,6 @@ from .ast import (
 from .syntax import syntax_error
 from .time_units import UNIT_NS, UNITS_HINT
 
-#: What to install for the rtamt backend, and where it works.
-INSTALL_HINT = ("install it with `pip install 'pytest-cpsprop[rtamt]'` (rtamt's antlr4 4.7 "
-                "runtime imports on Python 3.10-3.12 only), or use the numpy backend, "
-                "which judges every property")
-
 
 @functools.lru_cache(maxsize=1)
 def _load_rtamt() -> None:
@@ -70,22 +68,7 @@ def _load_rtamt() -> None:
     rtamt cannot be used and what to install."""
     problem = rtamt_problem()
     if problem is not None:
-        raise PropertyError(f"the rtamt backend cannot be used: {problem}; {INSTALL_HINT}")
-
-
-@functools.lru_cache(maxsize=1)
-def rtamt_problem() -> str | None:
-    """Why rtamt cannot be imported here, or None when it can."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"antlr4.*")
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"rtamt.*")
-        try:  # rtamt first: without it, "No module named 'rtamt'" is the reason
-            import rtamt  # noqa: F401, I001
-            import antlr4  # noqa: F401
-        except Exception as exc:  # ImportError, or whatever a broken install raises
-            where = f"Python {sys.version_info.major}.{sys.version_info.minor}"
-            return f"importing rtamt fails on {where} ({type(exc).__name__}: {exc})"
-    return None
+        raise PropertyError(f"the rtamt backend cannot be used: {problem}; {RTAMT_HINT}")
 
 
 def rtamt_available() -> bool:
