@@ -61,6 +61,7 @@ import os
 import platform
 import pstats
 import random
+import resource
 import statistics
 import subprocess
 import sys
@@ -532,25 +533,35 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
     commands = {"with": base, "without": [*base, "-p", "no:cpsprop"],
                 "lean_with": [*base, *lean], "lean_without": [*base, *lean, "-p", "no:cpsprop"]}
 
+    def children_cpu() -> float:
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
     def once(cmd):
-        started = time.perf_counter()
+        """Wall and CPU seconds of one run (CPU: user + system of the child,
+        which other work on a busy machine inflates much less than the wall)."""
+        started, cpu = time.perf_counter(), children_cpu()
         proc = subprocess.run(cmd, cwd=suite, env=env, capture_output=True, text=True,
                               timeout=120)
-        seconds = time.perf_counter() - started
+        seconds, cpu = time.perf_counter() - started, children_cpu() - cpu
         if proc.returncode != 0 or f"{SUITE_TESTS} tests collected" not in proc.stdout:
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
                                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
-        return seconds
+        return seconds, cpu
 
     for cmd in commands.values():  # warm-up: bytecode caches, page cache
         once(cmd)
     times: dict[str, list[float]] = {name: [] for name in commands}
+    cpu_times: dict[str, list[float]] = {name: [] for name in commands}
     for i in range(runs):  # interleaved, rotating which goes first
         names = list(commands)
         k = i % len(names)
         for name in names[k:] + names[:k]:
-            times[name].append(once(commands[name]))
+            wall, cpu = once(commands[name])
+            times[name].append(wall)
+            cpu_times[name].append(cpu)
     med = {name: _median(ts) for name, ts in times.items()}
+    cpu_med = {name: _median(ts) for name, ts in cpu_times.items()}
     ratio = med["with"] / med["without"]
     _, target = TARGETS["plugin_overhead"]
     return {
@@ -563,14 +574,20 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
         "lean": {"with_s": med["lean_with"], "without_s": med["lean_without"],
                  "ratio": med["lean_with"] / med["lean_without"],
                  "note": "both runs with -p no:hypothesispytest"},
+        "cpu": {"with_s": cpu_med["with"], "without_s": cpu_med["without"],
+                "ratio": cpu_med["with"] / cpu_med["without"],
+                "lean_ratio": cpu_med["lean_with"] / cpu_med["lean_without"],
+                "note": "medians of the child's user + system CPU seconds"},
         "tests": SUITE_TESTS,
         "runs": runs,
         "times": times,
+        "cpu_times": cpu_times,
         "command": "python -m pytest --collect-only -q [-p no:cpsprop]",
         "seeds": {},
         "how": "a generated suite of ordinary tests in a temporary directory with its "
                "own pytest.ini; one warm-up run of each command, then interleaved "
-               "subprocess runs; medians of the wall times (no randomness: no seeds)",
+               "subprocess runs; medians of the wall times (the target) and of the "
+               "CPU times (no randomness: no seeds)",
     }
 
 
@@ -1171,6 +1188,9 @@ def summary(report: dict[str, Any]) -> str:
         lines.append(f"                    without Hypothesis's pytest plugin in both: with "
                      f"{_fmt(s['lean']['with_s'])} s, without {_fmt(s['lean']['without_s'])} s:"
                      f" ratio {s['lean']['ratio']:.3f}")
+        lines.append(f"                    CPU: with {_fmt(s['cpu']['with_s'])} s, without "
+                     f"{_fmt(s['cpu']['without_s'])} s: ratio {s['cpu']['ratio']:.3f} "
+                     f"(lean {s['cpu']['lean_ratio']:.3f})")
     s = report.get("store_scale")
     if s:
         for label, part in [("", s), ("--cps-workers=2 ", s.get("workers_2")),

@@ -126,6 +126,7 @@ def check_agreement(s) -> None:
 def check_plugin_overhead(s) -> None:
     assert positive(s["with_s"]) and positive(s["without_s"]) and positive(s["ratio"])
     assert s["tests"] == 200 and s["target"] == 1.05
+    assert positive(s["cpu"]["ratio"]) and positive(s["cpu"]["lean_ratio"])
 
 
 def check_transference(s) -> None:
@@ -221,3 +222,15 @@ def test_worker_threads_benchmark_prints_both_ways(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     line = proc.stdout.strip().splitlines()[-1]
     assert "default threads" in line and "capped at" in line and "ratio" in line
+
+
+def test_plugin_import_benchmark_compares_two_trees(tmp_path):
+    """``benchmarks/plugin_import.py`` with this tree as both: it loads each
+    tree's own plugin and prints both medians and their ratios."""
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "plugin_import.py"),
+                           str(ROOT), "--rounds", "1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 3 and all("plugin load after pytest" in x for x in lines[:2])
+    assert lines[2].startswith("here / src: load ")
