@@ -14,6 +14,8 @@ import math
 import multiprocessing
 import os
 import random
+import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -222,3 +224,29 @@ def test_a_session_on_two_workers_replays_and_stores_as_one_worker_does(toy, mon
                         [(e["key"], e["status"]) for e in stored])
     assert out["1"] == out["2"]
     assert {s for _, s, _ in out["2"][0]} == {"still_failing", "fixed"}
+
+
+def test_the_example_drone_replays_the_same_shared_with_its_default_worker(monkeypatch):
+    # a real surrogate (stand-ins, a mode machine reduced by the slice, skipping
+    # ahead): made on the full model's worker process, its runs must be the
+    # pytest process's, or the spot checks would stop the groups with a note
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "example_project"))
+    from drone.model import build_system
+
+    prop = ("always((battery < battery_critical and altitude > 1.0) "
+            "implies eventually[0:2](deployed > 0.5))")
+    monkeypatch.setattr(harness_module, "GROUPS_PAY_SECONDS", 0.0)
+    system = build_system(patched=False)
+    rng = random.Random(5)
+    stored = [new_entry(prop, system.space.sample(rng), "confirmed") for _ in range(40)]
+    executor = LocalWorkers(1, cores=2)
+    try:
+        serial = Harness(system, prop)
+        shared = Harness(build_system(patched=False), prop, executor=executor)
+        expected, got = replay(serial, stored, "t::drone"), replay(shared, stored, "t::drone")
+        assert untimed(got) == untimed(expected)
+        assert {r.status for r in got.replays} == {"still_failing", "fixed"}
+        assert executor.notes == []                  # every spot check held
+        assert shared._stepped[0] == here(40, 1)     # the worker made the rest
+    finally:
+        executor.close()
