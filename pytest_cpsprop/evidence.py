@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import artifacts as A
+import pytest_cpsprop.artifacts as A
+
 from .component import Trace
 from .harness import Harness
 from .modes import mode_names

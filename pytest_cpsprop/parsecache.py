@@ -35,7 +35,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from . import plainyaml
+import pytest_cpsprop.plainyaml as plainyaml
 
 #: the first bytes of a cache file; a new layout gets a new number
 MAGIC = b"cpsprop-parse-1\n"

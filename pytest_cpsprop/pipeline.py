@@ -23,7 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import conformance, evidence
+import pytest_cpsprop.conformance as conformance
+import pytest_cpsprop.evidence as evidence
+
 from .campaign import run_campaign
 from .errors import CpsError
 from .escalation import FullRun, escalate

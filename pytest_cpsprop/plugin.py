@@ -9,6 +9,14 @@ or its result in hand (``layers.DEFERRED_BY_PLUGIN``); numpy, Hypothesis,
 rtamt and any simulator come later still. Results travel as plain data on
 the teardown report, so under xdist the controller alone writes the store,
 the JSON report and the summary.
+
+The deferred modules are imported by their full name (``import
+pytest_cpsprop.session as glue``), which looks in ``sys.modules`` every time,
+not as ``from . import session``, which takes the package's attribute when it
+has one: pytester drops the modules first imported during an in-process run,
+and the attribute left behind would pair the next run's fixtures with the
+previous run's pipeline (two ``System`` classes, and a System rejected as
+not one).
 """
 
 from __future__ import annotations
@@ -17,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import pytest
 
-from . import options, state
+import pytest_cpsprop.options as options
+import pytest_cpsprop.state as state
+
 from .errors import CpsError
 from .failures import CheckError, PropertyViolation
 from .marker import SIGNATURE, StlSpec
@@ -44,7 +54,7 @@ def pytest_configure(config: pytest.Config) -> None:
                          cache_dir=state.cache_dir(config))
     config.stash[STATE] = run
     if run.settings.cluster is not None:   # reached now, not in the first test
-        from . import session as glue
+        import pytest_cpsprop.session as glue
         glue.connect(run)
     if not run.is_worker:
         config.pluginmanager.register(_Recorder(run), "cpsprop-recorder")
@@ -76,7 +86,7 @@ def pytest_pycollect_makeitem(collector, name, obj):
     checked = []
     for item in items:
         if isinstance(item, pytest.Function) and item.get_closest_marker("stl") is not None:
-            from . import session as glue  # the first stl test loads the pipeline
+            import pytest_cpsprop.session as glue  # the first stl test loads the pipeline
             try:
                 spec = glue.spec_for(item)
             except CpsError as exc:
@@ -99,8 +109,8 @@ def _cpsprop_check(request: pytest.FixtureRequest):
     spec = request.node.stash.get(SPEC, None)
     if spec is None:
         return None
-    from . import report
-    from . import session as glue
+    import pytest_cpsprop.report as report
+    import pytest_cpsprop.session as glue
     checked = glue.run_check_for(request, spec, request.config.stash[STATE])
     request.node.stash[CHECKED] = checked
     if checked.error is not None:
@@ -123,8 +133,8 @@ def pytest_runtest_call(item: pytest.Item):
     """Fail a violated stl test before its body runs; otherwise run the body."""
     checked = item.stash.get(CHECKED, None)
     if checked is not None:
-        from . import report
-        from . import session as glue
+        import pytest_cpsprop.report as report
+        import pytest_cpsprop.session as glue
         item.user_properties.extend(report.junit_properties(checked.result))
         failure = glue.failure_for(checked.result)
         if failure is not None:
@@ -162,7 +172,7 @@ class _Recorder:
         state.record_outcome(self.state, report)
         data = report.__dict__.get(REPORT_KEY)   # on an stl test's teardown report
         if data:
-            from . import session as glue
+            import pytest_cpsprop.session as glue
             glue.record_result(self.state, data)
 
 
@@ -170,7 +180,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
     """The ``cpsprop`` section: one row per stl test, and every counterexample."""
     run = config.stash[STATE]
     if run.results or run.notes:   # else there is nothing to show
-        from . import session as glue
+        import pytest_cpsprop.session as glue
         glue.terminal_summary(terminalreporter, run)
 
 
@@ -181,7 +191,7 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         return
     run.close()
     if run.writes_report:
-        from . import report
+        import pytest_cpsprop.report as report
         report.write_session_report(run, session)
 
 

@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 
+import pytest_cpsprop.results as R
+
 from . import __version__
-from . import results as R
 from .failures import CheckError
 from .outcomes import HEADLINES, Kind
 from .results import plain

@@ -41,7 +41,8 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import population
+import pytest_cpsprop.population as population
+
 from .descent import Budget, descend_from, numeric, simplify
 from .errors import RUN_STATE_ADVICE, CpsError, SimulationError
 from .oracle import Judgement

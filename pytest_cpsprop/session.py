@@ -20,7 +20,8 @@ from typing import Any
 
 import pytest
 
-from . import report
+import pytest_cpsprop.report as report
+
 from .api import Checked, CheckRequest, run_check
 from .errors import CpsError
 from .executor import ClusterUnreachable, Executor, make_executor

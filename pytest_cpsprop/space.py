@@ -38,7 +38,8 @@ from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import plainyaml
+import pytest_cpsprop.plainyaml as plainyaml
+
 from .errors import SpaceError
 from .results import plain
 

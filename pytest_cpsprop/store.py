@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import plainyaml
+import pytest_cpsprop.plainyaml as plainyaml
+
 from .outcomes import EntryKind, EntryStatus
 
 try:

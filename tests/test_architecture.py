@@ -247,3 +247,67 @@ def test_the_first_search_loads_every_module():
     heavy = {f"{PACKAGE}.{m}" for m in HEAVY_MODULES}
     assert not heavy & set(before)
     assert set(after) == set(modules())
+
+
+def test_no_module_of_the_package_is_imported_as_an_attribute_of_it():
+    """``from . import x`` takes the package's attribute ``x`` when it has one,
+    without looking in sys.modules. pytester drops the modules first imported
+    during an in-process run, but not the package's attributes, so after such
+    a run the next one would mix the dropped copy of ``x`` with fresh copies of
+    the rest (two ``Space`` classes, and isinstance failing between them).
+    ``import pytest_cpsprop.x as x`` and ``from .x import y`` look in
+    sys.modules."""
+    known = modules()
+    found = []
+    for name, path in known.items():
+        tree = ast.parse(path.read_text())
+        for node in load_time_imports(tree) + deferred_imports(tree):
+            if isinstance(node, ast.ImportFrom) and node.module is None:
+                found += [f"{name}: {ast.unparse(node)}"
+                          for target in _resolve(node, name, path.name == "__init__.py")
+                          if target in known   # a module, not a name (__version__)
+                          and target.rpartition(".")[2] in {a.name for a in node.names}]
+    assert found == []
+
+
+PYTESTER_OF_STL_TESTS = '''
+# numpy cannot be imported twice in one process: a pytester suite imports it
+# (and what the plugin defers with it) once, here, as this suite's conftest does
+import hypothesis
+import numpy
+import yaml
+
+pytest_plugins = ["pytester"]
+
+TOY = {toy!r}
+CONFTEST = {conftest!r}
+TEST = """
+import pytest
+
+@pytest.mark.stl("always(level < 10.0)", system="patched_tank", max_examples=5)
+def test_rim():
+    pass
+"""
+
+
+def test_two_in_process_runs(pytester):
+    pytester.makepyfile(toy_plant=TOY)
+    pytester.makeconftest(CONFTEST)
+    pytester.syspathinsert()
+    pytester.makepyfile(test_inner=TEST)
+    for _ in range(2):   # the second meets what the first left behind
+        pytester.runpytest("-p", "no:cacheprovider").assert_outcomes(passed=1)
+'''
+
+
+def test_stl_tests_run_in_process_twice_under_pytester(pytester):
+    """A user's own pytester tests of their stl tests: the pipeline is first
+    imported inside the first in-process run, dropped after it, and imported
+    again in the second, which must work as the first did (in a fresh
+    interpreter: this suite's own imports would hide the fault)."""
+    from conftest import TOY, TOY_CONFTEST
+
+    pytester.makepyfile(test_outer=PYTESTER_OF_STL_TESTS.format(toy=TOY,
+                                                                conftest=TOY_CONFTEST))
+    result = pytester.runpytest_subprocess("-p", "no:randomly", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=1)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from pytest_cpsprop.errors import PropertyError
+from pytest_cpsprop.extras import BACKENDS
 
 from .ast import (
     FUTURE_OPS,
@@ -35,8 +36,6 @@ from .ast import (
 from .evaluate import Evaluator, _build
 from .rtamt_bridge import _load_rtamt, _RtamtHandle
 from .time_units import _exact_period, _sample_bounds, _seconds
-
-_BACKENDS = ("auto", "numpy", "rtamt")
 
 
 @dataclass(frozen=True)
@@ -95,7 +94,7 @@ class Property:
         rtamt (a ``PropertyError`` saying why and what to install where
         rtamt cannot be imported).
         """
-        if backend not in _BACKENDS:
+        if backend not in BACKENDS:
             raise PropertyError(f"backend must be 'auto', 'numpy' or 'rtamt', got {backend!r}")
         exact = _exact_period(period)
         samples = _sample_bounds(self.root, exact)  # rejects non-multiples for every backend
