@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
     )
     from .failures import (
         ConfirmedViolation,
+        CpspropWarning,
         FullModelFault,
         MissedViolation,
         PropertyViolation,
@@ -76,12 +77,13 @@ _EXPORTS = {
     "ConfirmedViolation": "failures", "SurrogateMismatch": "failures",
     "MissedViolation": "failures", "PropertyViolation": "failures",
     "FullModelFault": "failures", "SurrogateOnlyViolation": "failures",
-    "UndecidedVerdict": "failures",
+    "UndecidedVerdict": "failures", "CpspropWarning": "failures",
 }
 
 __all__ = [
     "CheckRequest", "Checked", "Choice", "Component", "ConfirmedViolation", "CpsError",
-    "CpsResult", "Decision", "Discrete", "EntryKind", "Fidelity", "Float", "Flowing", "Forecast",
+    "CpspropWarning", "CpsResult", "Decision", "Discrete", "EntryKind", "Fidelity", "Float",
+    "Flowing", "Forecast",
     "FullModelFault", "FullVerdict", "Harness", "Int", "Judged", "Kind", "MissedViolation",
     "Mode", "ModeMachine", "ModeSlice", "ModeStep", "Order", "Property", "PropertyError",
     "PropertyViolation", "ReductionError", "ReplayStatus", "RunVerdict", "Schedule", "Signal",

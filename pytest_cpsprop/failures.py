@@ -4,11 +4,21 @@ They are assertion errors, so pytest reports a violated property as a
 failure (not an error), and each kind has its own class, so a known bug can
 be documented precisely: ``@pytest.mark.xfail(raises=ConfirmedViolation,
 strict=True)`` expects exactly a confirmed violation.
+
+The plugin's one warning is here too, among the light modules the plugin
+loads in every session, so that a ``filterwarnings`` entry naming it does
+not import the pipeline.
 """
 
 from __future__ import annotations
 
+import pytest
+
 from .outcomes import Kind
+
+
+class CpspropWarning(pytest.PytestWarning):
+    """Something the plugin noticed that does not stop the run (a corrupt store file)."""
 
 
 class PropertyViolation(AssertionError):

@@ -25,7 +25,7 @@ import pytest_cpsprop.report as report
 from .api import Checked, CheckRequest, run_check
 from .errors import CpsError
 from .executor import ClusterUnreachable, Executor, make_executor
-from .failures import FAILURES, CheckError, PropertyViolation
+from .failures import FAILURES, CheckError, CpspropWarning, PropertyViolation
 from .marker import StlSpec, parse_marker
 from .options import Settings
 from .outcomes import FullVerdict
@@ -38,9 +38,6 @@ from .system import System
 
 __all__ = ["CpspropWarning", "RunState"]
 
-
-class CpspropWarning(pytest.PytestWarning):
-    """Something the plugin noticed that does not stop the run (a corrupt store file)."""
 
 
 def store_of(state: RunState) -> Store | None:

@@ -220,6 +220,8 @@ def test_a_session_without_stl_tests_never_loads_the_pipeline(pytester):
                 for m in eval((pytester.path / "loaded.txt").read_text())}
 
     assert loaded() == {PACKAGE} | PLUGIN_MODULES
+    # the plugin's warning, named in a filter, is one of the light modules'
+    assert loaded("-W", "error::pytest_cpsprop.CpspropWarning") == {PACKAGE} | PLUGIN_MODULES
     assert loaded("--cps-report=r.json") == {PACKAGE, "report", "results"} | PLUGIN_MODULES
     assert (pytester.path / "r.json").exists()
     pytester.makepyfile(test_marked="""

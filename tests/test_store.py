@@ -137,7 +137,7 @@ def test_a_corrupt_store_under_warnings_as_errors_still_keeps_new_entries(toy):
               "::test_tank")
     bad = store / file_name(nodeid)
     bad.write_text("{not: [valid\n")
-    result = toy.runpytest("-W", "error::pytest_cpsprop.session.CpspropWarning")
+    result = toy.runpytest("-W", "error::pytest_cpsprop.CpspropWarning")
     result.assert_outcomes(errors=1)  # the warning is an error, as asked...
     side = bad.with_name(bad.stem + ".recovered.yaml")
     [entry] = yaml.safe_load(side.read_text())["entries"]  # ...and nothing was lost

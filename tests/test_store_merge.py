@@ -82,7 +82,7 @@ def test_an_unreadable_side_file_is_never_removed(toy):
     good = main.with_name(main.stem + ".recovered-2.yaml")
     write(good, [new_entry(PROP, ALSO, "confirmed")])
     result = toy.runpytest("-p", "no:cacheprovider", "-W",
-                           "default::pytest_cpsprop.session.CpspropWarning")
+                           "default::pytest_cpsprop.CpspropWarning")
     result.assert_outcomes(passed=1)
     assert side.read_text() == "{not: [valid\n"
     assert not good.exists()                    # the readable one was merged
