@@ -533,17 +533,13 @@ def plugin_overhead(runs: int, root: Path) -> dict[str, Any]:
     commands = {"with": base, "without": [*base, "-p", "no:cpsprop"],
                 "lean_with": [*base, *lean], "lean_without": [*base, *lean, "-p", "no:cpsprop"]}
 
-    def children_cpu() -> float:
-        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-        return usage.ru_utime + usage.ru_stime
-
     def once(cmd):
         """Wall and CPU seconds of one run (CPU: user + system of the child,
         which other work on a busy machine inflates much less than the wall)."""
-        started, cpu = time.perf_counter(), children_cpu()
+        started, cpu = time.perf_counter(), _children_cpu()
         proc = subprocess.run(cmd, cwd=suite, env=env, capture_output=True, text=True,
                               timeout=120)
-        seconds, cpu = time.perf_counter() - started, children_cpu() - cpu
+        seconds, cpu = time.perf_counter() - started, _children_cpu() - cpu
         if proc.returncode != 0 or f"{SUITE_TESTS} tests collected" not in proc.stdout:
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
                                f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
@@ -778,8 +774,6 @@ def _store_run(root: Path, store_file: Path, source: Path | None,
 
 def _children_cpu() -> float:
     """CPU seconds (user and system) of the finished child processes so far."""
-    import resource
-
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
 

@@ -154,8 +154,9 @@ def summary_rows(results: Iterable[R.CpsResult]) -> list[str]:
     return rows
 
 
-#: how many keys a replay line names before it counts the rest
-NAMED_REPLAYS = 3
+#: how many keys (of replays) or files (of the store) a summary line names
+#: before it counts the rest
+NAMED = 3
 
 
 def replay_groups(replays: Iterable[R.Replay]) -> list[tuple[str, str]]:
@@ -167,9 +168,9 @@ def replay_groups(replays: Iterable[R.Replay]) -> list[tuple[str, str]]:
         by_status.setdefault(str(rp.status), []).append(rp.key)
     groups = []
     for status, keys in by_status.items():
-        named = ", ".join(keys[:NAMED_REPLAYS])
-        if len(keys) > NAMED_REPLAYS:
-            named += f" and {len(keys) - NAMED_REPLAYS} more ({len(keys)} entries)"
+        named = ", ".join(keys[:NAMED])
+        if len(keys) > NAMED:
+            named += f" and {len(keys) - NAMED} more ({len(keys)} entries)"
         groups.append((named, status))
     return groups
 
@@ -198,15 +199,15 @@ def campaign_lines(results: Iterable[R.CpsResult]) -> list[str]:
     return out
 
 
-def store_lines(with_entries: Iterable[str], written: Iterable[Any]) -> list[str]:
+def store_lines(with_entries: Iterable[str], written: Iterable[str | Path]) -> list[str]:
     """The store files of this run: each one that holds a counterexample of a
     test, then those rewritten for learned guard margins alone (passing
-    tests' transference records), named up to ``NAMED_REPLAYS`` and counted
+    tests' transference records), named up to ``NAMED`` and counted
     beyond: every one is a change to review and commit."""
     named = sorted(set(with_entries))
     out = [f"store: {path}" for path in named]
     margins = sorted({str(p) for p in written} - set(named))
-    if len(margins) > NAMED_REPLAYS:
+    if len(margins) > NAMED:
         folders = sorted({str(Path(p).parent) for p in margins})
         out.append(f"store: learned margins rewritten in {len(margins)} more files under "
                    f"{', '.join(folders)}")

@@ -257,11 +257,10 @@ class BatteryMonitor(Flowing):
         charge = start - (table[:, :, 0] + table[:, :, 1] * loss) * drain
         soc_out = np.maximum(charge.reshape(-1)[phase:phase + n], 0.0)
         # a period's steps publish its temperature, the one that ends it the next
-        temps = np.empty((2, periods, stride))
-        temps[0] = np.array([e[1] for e in ends])[:periods, None]
-        temps[1] = np.array([e[2] for e in ends])[:periods, None]
-        temps[0, :complete, -1] = [e[1] for e in ends[1:]]
-        temps[1, :complete, -1] = [e[2] for e in ends[1:]]
+        temps = np.empty((2, periods, stride))   # temperature, resistance
+        for row, column in enumerate(([e[1] for e in ends], [e[2] for e in ends])):
+            temps[row] = np.array(column)[:periods, None]
+            temps[row, :complete, -1] = column[1:]
         temp_out, resistance_out = temps.reshape(2, -1)[:, phase:phase + n]
         _, his, s0, v0, dv, ds = _SEGMENT_TABLE
         i = np.searchsorted(his, soc_out, side="left")
