@@ -19,6 +19,13 @@ import numpy  # noqa: F401
 import pytest
 import yaml  # noqa: F401
 
+# The plugin defers its pipeline to the first stl test, which here is often
+# inside an in-process run: imported here instead, the pipeline is one copy
+# for the whole suite, and a test that patches one of its modules patches the
+# one the next run uses (tests/test_architecture.py checks the product itself
+# with stl tests run twice under pytester in a fresh interpreter).
+import pytest_cpsprop.session  # noqa: F401
+
 # rtamt is optional (the extra `rtamt`); its antlr4 4.7 runtime imports the
 # deprecated typing.io, which is gone on Python 3.13. Where it does not import,
 # the tests that need it skip (see pytest_cpsprop.stl.rtamt_problem).
